@@ -1,0 +1,72 @@
+"""The plant interface: what the zero-order-hold loop drives, kinematic or physical.
+
+A plant is held at body velocities (u1, u2) for one sampling period T at a time and reports
+the pose the controller may see (odometry on a real robot) and the true pose (for evaluation
+only). Everything a plant does inside a sample stays inside it; the loop sees one `Hold`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from dwmr.kinematics import step_exact
+
+
+@dataclass(frozen=True)
+class Hold:
+    """What one sample of holding (u1, u2) produced.
+
+    measured, true: poses (x1, x2, theta0) at the end of the hold; theta0 is continuous.
+    extras: per-sample summaries of what happened inside (e.g. mean voltages), keyed by the
+        column names of `signals.csv`.
+    trace: true motion inside the sample, shape (n, len(trace_columns)), first column the time
+        in seconds from the start of the run; None where the plant has nothing finer than T.
+    """
+
+    measured: np.ndarray
+    true: np.ndarray
+    extras: dict[str, float] = field(default_factory=dict)
+    trace: np.ndarray | None = None
+
+
+class Plant(Protocol):
+    """A robot driven by held body velocities at period T."""
+
+    name: str
+    T: float
+    trace_columns: tuple[str, ...]
+
+    def reset(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Place the robot at rest at `pose`; return (measured, true) poses."""
+
+    def hold(self, u1: float, u2: float) -> Hold:
+        """Apply (u1 [m/s], u2 [rad/s]) for T seconds."""
+
+    def describe(self) -> dict:
+        """Configuration worth recording in metrics.json."""
+
+
+class KinematicPlant:
+    """The ideal robot: the exact discrete model (eq. 5), measured without error."""
+
+    name = "kinematic"
+    trace_columns: tuple[str, ...] = ()
+
+    def __init__(self, T: float):
+        if not T > 0:
+            raise ValueError(f"T must be > 0 s, got {T}")
+        self.T = float(T)
+        self._pose = np.zeros(3)
+
+    def reset(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        self._pose = np.array(pose, dtype=float)
+        return self._pose.copy(), self._pose.copy()
+
+    def hold(self, u1: float, u2: float) -> Hold:
+        self._pose = step_exact(self._pose, np.array([u1, u2]), self.T)
+        return Hold(measured=self._pose.copy(), true=self._pose.copy())
+
+    def describe(self) -> dict:
+        return {"plant": self.name}
