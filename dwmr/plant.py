@@ -14,6 +14,10 @@ import numpy as np
 from dwmr.kinematics import step_exact
 
 
+class PlantFailure(RuntimeError):
+    """The plant cannot go on (non-finite state, robot off the floor); the message says when."""
+
+
 @dataclass(frozen=True)
 class Hold:
     """What one sample of holding (u1, u2) produced.
@@ -66,7 +70,8 @@ class KinematicPlant:
 
     def hold(self, u1: float, u2: float) -> Hold:
         self._pose = step_exact(self._pose, np.array([u1, u2]), self.T)
-        return Hold(measured=self._pose.copy(), true=self._pose.copy())
+        extras = {"u1_meas": float(u1), "u2_meas": float(u2)}
+        return Hold(measured=self._pose.copy(), true=self._pose.copy(), extras=extras)
 
     def describe(self) -> dict:
         return {"plant": self.name}

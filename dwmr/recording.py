@@ -1,0 +1,345 @@
+"""The Rerun recording of a finished run: `write_rrd(path, log)` writes `run.rrd`.
+
+Open it with `rerun run.rrd`: an embedded default blueprint lays it out like Section 5.2's
+figures. Everything is sent in columns (`rr.send_columns`), once, after the run: recording
+observes the run and never steers it.
+
+Timelines
+    sim_time  duration, seconds of simulated time (the sample's `t`, or the trace row's time)
+    sample    sequence, the controller sample k (trace rows get the k of the sample they lie in)
+
+Entity paths (stable: tests and users rely on them)
+    floor                   static ViewCoordinates RIGHT_HAND_Z_UP: the floor plan, x1 right, x2 up
+    floor/reference         static LineStrips3D, the reference path (x1_d, x2_d) at the samples
+    floor/true              static LineStrips3D, the true path (the trace when there is one,
+                            decimated to <= 5000 points, else x1_true, x2_true at the samples)
+    floor/odometry          static LineStrips3D, the measured pose the controller used (x1, x2)
+    floor/snapshots         static LineStrips3D, the robot's outline every 7 s (as in Fig. 5)
+    floor/reference_pose    Points3D over time, the reference position at each sample
+    floor/robot             Transform3D over time, the true pose (the trace at its own rate when
+                            present, else the samples); its children are static geometry:
+    floor/robot/body        Boxes3D, chassis 0.42 x 0.32 x 0.26 m
+    floor/robot/wheels      Cylinders3D, the two wheels, radius 0.065 m, at y = +-0.144 m
+    signals/<name>          Scalars, one row per sample, for each of the columns
+                            w1 w2 u1 u2 u1_meas u2_meas v_r v_l e1 e2 e3 dist present in the log
+                            (v_r, v_l only on the MuJoCo plant); styled by a static SeriesLines
+    law                     StateChange at the first sample and at every change of the `law`
+                            column ('w' / 'w_tilde'), with a static StateConfiguration
+    events                  TextLog, one row per RunLog event (commutation INFO, saturation WARN,
+                            failure ERROR), at the event's sample and time
+    config                  static TextDocument (Markdown): configuration, metrics, failure
+"""
+from __future__ import annotations
+
+import json
+import uuid
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from dwmr import robot_geometry as geo
+from dwmr.runlog import RunLog
+
+APP_ID = "dwmr"
+
+# (column, legend name with unit, colour RGBA)
+SIGNALS: tuple[tuple[str, str, int], ...] = (
+    ("w1", "w1 [m/s]", 0x1F77B4FF),
+    ("w2", "w2 [rad/s]", 0xD62728FF),
+    ("u1", "u1 held [m/s]", 0x7F7F7FFF),
+    ("u2", "u2 held [rad/s]", 0x7F7F7FFF),
+    ("u1_meas", "u1 measured [m/s]", 0x1F77B4FF),
+    ("u2_meas", "u2 measured [rad/s]", 0xD62728FF),
+    ("v_r", "V_R [V]", 0x2CA02CFF),
+    ("v_l", "V_L [V]", 0x9467BDFF),
+    ("e1", "e1 = x1 - x1d [m]", 0x1F77B4FF),
+    ("e2", "e2 = x2 - x2d [m]", 0xFF7F0EFF),
+    ("e3", "e3 = theta0 - theta0d [rad]", 0x2CA02CFF),
+    ("dist", "distance to S-bar [rad/s]", 0x8C564BFF),
+)
+
+LAW_VALUES = ("w", "w_tilde")
+LAW_LABELS = ("w (eq. 13)", "w~ (eq. 18)")
+LAW_COLORS = (0x1F77B4FF, 0xFF7F0EFF)
+
+EVENT_LEVELS = {"commutation": "INFO", "saturation": "WARN", "failure": "ERROR"}
+
+REFERENCE_COLOR = 0x404040FF
+TRUE_COLOR = 0x1F77B4FF
+ODOMETRY_COLOR = 0xFF7F0EFF
+MAX_PATH_POINTS = 5000
+
+
+def _durations(t: np.ndarray) -> np.ndarray:
+    """Seconds to timedelta64[ns], rounded (Rerun truncates float seconds * 1e9)."""
+    return np.round(np.asarray(t, dtype=float) * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
+
+def _time_columns(t: np.ndarray, k: np.ndarray) -> list[rr.TimeColumn]:
+    return [
+        rr.TimeColumn("sim_time", duration=_durations(t)),
+        rr.TimeColumn("sample", sequence=np.asarray(k, dtype=np.int64)),
+    ]
+
+
+def _path3d(x: np.ndarray, y: np.ndarray, z: float = 0.0) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    return np.column_stack([x, np.asarray(y, dtype=float), np.full(len(x), z)])
+
+
+def _decimate(n: int, max_points: int = MAX_PATH_POINTS) -> np.ndarray:
+    """Indices of at most max_points rows of n, first and last included."""
+    if n <= max_points:
+        return np.arange(n)
+    idx = np.unique(np.linspace(0, n - 1, max_points).round().astype(int))
+    return idx
+
+
+def _yaw_quaternions(theta: np.ndarray) -> np.ndarray:
+    """Rotations about +z as xyzw quaternions (Rerun's order), shape (n, 4)."""
+    half = 0.5 * np.asarray(theta, dtype=float)
+    q = np.zeros((len(half), 4))
+    q[:, 2] = np.sin(half)
+    q[:, 3] = np.cos(half)
+    return q
+
+
+def _md_value(v: object) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, (dict, list, tuple)):
+        return "`" + json.dumps(v, default=str) + "`"
+    return str(v).replace("|", "\\|")
+
+
+def _md_table(d: dict) -> str:
+    if not d:
+        return "_none_\n"
+    rows = ["| key | value |", "|---|---|"]
+    rows += [f"| {k} | {_md_value(v)} |" for k, v in d.items()]
+    return "\n".join(rows) + "\n"
+
+
+def config_markdown(log: RunLog) -> str:
+    """The run's configuration, metrics and outcome as Markdown."""
+    cfg = log.config or {}
+    title = cfg.get("path", cfg.get("path_name", "run"))
+    parts = [f"# dwmr run: {title}\n"]
+    if log.failure:
+        parts.append(f"**Failed:** {log.failure}\n")
+    else:
+        parts.append(f"Completed: {log.samples} samples.\n")
+    parts.append("## Configuration\n")
+    parts.append(_md_table(cfg))
+    parts.append("## Metrics\n")
+    parts.append(_md_table(log.metrics or {}))
+    counts: dict[str, int] = {}
+    for ev in log.events:
+        counts[ev.kind] = counts.get(ev.kind, 0) + 1
+    parts.append("## Events\n")
+    parts.append(_md_table(counts))
+    return "\n".join(parts)
+
+
+def _floor_view_eye(log: RunLog) -> rrb.archetypes.EyeControls3D:
+    """An eye straight above the middle of the paths, x1 right and x2 up on screen."""
+    s = log.signals
+    xs = np.concatenate([np.asarray(s[c], dtype=float) for c in ("x1_d", "x1", "x1_true") if c in s])
+    ys = np.concatenate([np.asarray(s[c], dtype=float) for c in ("x2_d", "x2", "x2_true") if c in s])
+    finite = np.isfinite(xs) & np.isfinite(ys)
+    if finite.any():
+        xs, ys = xs[finite], ys[finite]
+        cx, cy = 0.5 * (xs.min() + xs.max()), 0.5 * (ys.min() + ys.max())
+        span = max(xs.max() - xs.min(), ys.max() - ys.min(), 1.0)
+    else:
+        cx, cy, span = 0.0, 0.0, 1.0
+    return rrb.archetypes.EyeControls3D(
+        position=[cx, cy, 1.6 * span + 1.0],
+        look_target=[cx, cy, 0.0],
+        eye_up=[0.0, 1.0, 0.0],
+    )
+
+
+def _series(name: str, entities: list[str]) -> rrb.TimeSeriesView:
+    return rrb.TimeSeriesView(name=name, origin="/", contents=entities)
+
+
+def build_blueprint(log: RunLog) -> rrb.Blueprint:
+    """The default layout, after Section 5.2: Fig. 5 floor plan, Fig. 6 commutation, Figs. 7-9."""
+    have = set(log.signals)
+
+    def sig(*names: str) -> list[str]:
+        return [f"/signals/{n}" for n in names]
+
+    floor = rrb.Spatial3DView(
+        name="Fig. 5 path on the floor (x1 right, x2 up)",
+        origin="/floor",
+        eye_controls=_floor_view_eye(log),
+        line_grid=rrb.archetypes.LineGrid3D(visible=True, spacing=0.5),
+    )
+    law = rrb.StateTimelineView(name="Fig. 6 commutation between w and w~", origin="/", contents=["/law"])
+    text = rrb.Tabs(
+        rrb.TextLogView(name="Events", origin="/events"),
+        rrb.TextDocumentView(name="Config", origin="/config"),
+    )
+    left = rrb.Vertical(floor, law, text, row_shares=[5, 1, 2])
+
+    fig7 = rrb.Horizontal(
+        _series("Fig. 7 w1 [m/s]", sig("w1")),
+        _series("Fig. 7 w2 [rad/s]", sig("w2")),
+        name="Fig. 7 inputs",
+    )
+    if {"v_r", "v_l"} & have:
+        fig8: rrb.View | rrb.Container = _series("Fig. 8 motor voltages V_R, V_L [V]", sig("v_r", "v_l"))
+    else:
+        fig8 = _series("Fig. 8 voltages: not on the kinematic plant; held u1, measured u1 [m/s]", sig("u1", "u1_meas"))
+    fig9 = rrb.Horizontal(
+        _series("Fig. 9 e1, e2 [m]", sig("e1", "e2")),
+        _series("Fig. 9 e3 [rad]", sig("e3")),
+        name="Fig. 9 errors",
+    )
+    extra = rrb.Horizontal(
+        _series("distance of xi2 + w2 to S-bar [rad/s]", sig("dist")),
+        rrb.Tabs(
+            _series("u1 held / measured [m/s]", sig("u1", "u1_meas")),
+            _series("u2 held / measured [rad/s]", sig("u2", "u2_meas")),
+        ),
+    )
+    right = rrb.Vertical(fig7, fig8, fig9, extra)
+    return rrb.Blueprint(
+        rrb.Horizontal(left, right, column_shares=[2, 3]),
+        rrb.TimePanel(timeline="sim_time"),
+        collapse_panels=False,
+    )
+
+
+def _log_floor(rec: rr.RecordingStream, log: RunLog) -> None:
+    s = log.signals
+    rec.log("floor", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log(
+        "floor/reference",
+        rr.LineStrips3D([_path3d(s["x1_d"], s["x2_d"])], colors=REFERENCE_COLOR, radii=0.01, labels="reference"),
+        static=True,
+    )
+    t_true, x_true, y_true, th_true = geo.true_motion(log)
+    idx = _decimate(len(t_true))
+    rec.log(
+        "floor/true",
+        rr.LineStrips3D([_path3d(x_true[idx], y_true[idx], 0.002)], colors=TRUE_COLOR, radii=0.01, labels="true"),
+        static=True,
+    )
+    rec.log(
+        "floor/odometry",
+        rr.LineStrips3D([_path3d(s["x1"], s["x2"], 0.004)], colors=ODOMETRY_COLOR, radii=0.008, labels="odometry"),
+        static=True,
+    )
+    snaps = [
+        _path3d(p[:, 0], p[:, 1], 0.006)
+        for _, x, y, th in geo.snapshot_poses(log)
+        for p in geo.outline_at(x, y, th)
+    ]
+    if snaps:
+        rec.log("floor/snapshots", rr.LineStrips3D(snaps, colors=0x404040A0, radii=0.004), static=True)
+
+    # The robot: static geometry under a moving frame.
+    length, width, height = geo.BODY_SIZE
+    rec.log(
+        "floor/robot/body",
+        rr.Boxes3D(
+            half_sizes=[[length / 2, width / 2, height / 2]],
+            centers=[[geo.BODY_OFFSET_X, 0.0, geo.BODY_CLEARANCE + height / 2]],
+            colors=0xB0B0B0FF,
+        ),
+        static=True,
+    )
+    rec.log(
+        "floor/robot/wheels",
+        rr.Cylinders3D(
+            lengths=[geo.WHEEL_WIDTH, geo.WHEEL_WIDTH],
+            radii=[geo.WHEEL_RADIUS, geo.WHEEL_RADIUS],
+            centers=[[0.0, geo.HALF_AXLE, geo.WHEEL_RADIUS], [0.0, -geo.HALF_AXLE, geo.WHEEL_RADIUS]],
+            rotation_axis_angles=[rr.RotationAxisAngle(axis=[1, 0, 0], degrees=90.0)] * 2,
+            colors=0x202020FF,
+            fill_mode="solid",
+            labels=["left", "right"],
+        ),
+        static=True,
+    )
+    # Sample index of each true-motion row: the sample interval it lies in.
+    k = np.asarray(s["k"], dtype=np.int64)
+    t_samples = np.asarray(s["t"], dtype=float)
+    pos = np.clip(np.searchsorted(t_samples, t_true + 1e-12, side="right") - 1, 0, max(len(k) - 1, 0))
+    k_rows = k[pos] if len(k) else np.zeros(len(t_true), dtype=np.int64)
+    rec.send_columns(
+        "floor/robot",
+        indexes=_time_columns(t_true, k_rows),
+        columns=rr.Transform3D.columns(
+            translation=_path3d(x_true, y_true), quaternion=_yaw_quaternions(th_true)
+        ),
+    )
+    rec.send_columns(
+        "floor/reference_pose",
+        indexes=_time_columns(s["t"], k),
+        columns=rr.Points3D.columns(positions=_path3d(s["x1_d"], s["x2_d"], 0.008)),
+    )
+    rec.log("floor/reference_pose", rr.Points3D.from_fields(colors=REFERENCE_COLOR, radii=0.03), static=True)
+
+
+def _log_signals(rec: rr.RecordingStream, log: RunLog) -> None:
+    s = log.signals
+    times = _time_columns(s["t"], s["k"])
+    for col, name, color in SIGNALS:
+        if col not in s:
+            continue
+        entity = f"signals/{col}"
+        rec.log(entity, rr.SeriesLines(names=name, colors=color), static=True)
+        rec.send_columns(entity, indexes=times, columns=rr.Scalars.columns(scalars=np.asarray(s[col], dtype=float)))
+
+
+def _log_law(rec: rr.RecordingStream, log: RunLog) -> None:
+    s = log.signals
+    if "law" not in s or log.samples == 0:
+        return
+    law = np.asarray(s["law"]).astype(str)
+    rec.log(
+        "law",
+        rr.StateConfiguration(values=list(LAW_VALUES), labels=list(LAW_LABELS), colors=list(LAW_COLORS)),
+        static=True,
+    )
+    change = np.flatnonzero(np.concatenate([[True], law[1:] != law[:-1]]))
+    rec.send_columns(
+        "law",
+        indexes=_time_columns(np.asarray(s["t"])[change], np.asarray(s["k"])[change]),
+        columns=rr.StateChange.columns(state=law[change].tolist()),
+    )
+
+
+def _log_events(rec: rr.RecordingStream, log: RunLog) -> None:
+    if not log.events:
+        return
+    evs = sorted(log.events, key=lambda e: (e.k, e.t))
+    rec.send_columns(
+        "events",
+        indexes=_time_columns(np.array([e.t for e in evs]), np.array([e.k for e in evs])),
+        columns=rr.TextLog.columns(
+            text=[f"[{e.kind}] k={e.k} t={e.t:.3f} s: {e.message}" for e in evs],
+            level=[EVENT_LEVELS.get(e.kind, "INFO") for e in evs],
+        ),
+    )
+
+
+def write_rrd(path: Path, log: RunLog) -> None:
+    """Write the recording of `log` to `path` (a fresh recording id each call), with its footer."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rec = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4())
+    with rec:
+        rec.save(path, default_blueprint=build_blueprint(log))
+        rec.log("config", rr.TextDocument(config_markdown(log), media_type=rr.MediaType.MARKDOWN), static=True)
+        _log_floor(rec, log)
+        _log_signals(rec, log)
+        _log_law(rec, log)
+        _log_events(rec, log)
+    rec.disconnect()

@@ -1,0 +1,154 @@
+"""Reference paths as poses at the sample times, generated with the exact model (eq. 5).
+
+Each reference is built from piecewise-constant reference inputs (u1d, u2d), one pair per sample,
+and its poses are the exact model's response to them: the kinematic plant can then follow it
+exactly (NOTES.md, "Outputs and the reference"). The laws need the desired outputs up to three
+samples ahead, so every reference ends with PREVIEW samples at rest after its last sample.
+
+Speed profiles are sin^2 bells sampled at the sample instants: zero speed at the start and end
+of each segment (as in Section 5.2), zero acceleration there too, and sum(sin^2(pi j / n)) = n / 2
+makes the segment length exact for any n >= 2 samples.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dwmr.kinematics import psi, step_exact
+
+PREVIEW = 3  # eq. 14 needs y2d[k+3]
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Reference poses at t = kT for k = 0 .. last + PREVIEW; the run controls k = 0 .. last.
+
+    inputs[k] = (u1d, u2d) held over [kT, (k+1)T); poses[k + 1] = step_exact(poses[k], inputs[k]).
+    The robot is taken to be at rest before k = 0, so xi1d[0] = theta0d[0].
+    """
+
+    name: str
+    T: float
+    inputs: np.ndarray
+    poses: np.ndarray
+    geometry: dict = field(default_factory=dict)
+
+    @property
+    def last(self) -> int:
+        """Index of the last controlled sample (the end of the path)."""
+        return len(self.poses) - 1 - PREVIEW
+
+    @property
+    def duration(self) -> float:
+        return self.last * self.T
+
+    @property
+    def xi1(self) -> np.ndarray:
+        """xi1d[k] = theta0d[k - 1] (eq. 8), at rest before the start."""
+        theta = self.poses[:, 2]
+        return np.concatenate([theta[:1], theta[:-1]])
+
+    def outputs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Desired outputs (y1d, y~1d, y2d) of eqs. 9 and 16 at every reference sample."""
+        half = 0.5 * (self.poses[:, 2] + self.xi1)
+        x1, x2 = self.poses[:, 0], self.poses[:, 1]
+        s, c = np.sin(half), np.cos(half)
+        return x1 * s - x2 * c, x1 * c + x2 * s, self.xi1
+
+    @classmethod
+    def from_inputs(cls, name: str, T: float, inputs: np.ndarray, start: np.ndarray, geometry: dict) -> "Reference":
+        """Integrate the exact model from `start`, then append PREVIEW samples at rest."""
+        if np.any(np.asarray(inputs)[0] != 0):
+            raise ValueError(f"reference {name!r} must start at rest: inputs[0] = (0, 0), got {inputs[0]}")
+        inputs = np.concatenate([np.asarray(inputs, dtype=float), np.zeros((PREVIEW, 2))])
+        poses = np.empty((len(inputs) + 1, 3))
+        poses[0] = start
+        for k, u in enumerate(inputs):
+            poses[k + 1] = step_exact(poses[k], u, T)
+        return cls(name=name, T=float(T), inputs=inputs, poses=poses, geometry=geometry)
+
+
+def _bell(T: float, duration: float, what: str) -> np.ndarray:
+    """sin^2 speed profile of unit sum over round(duration / T) samples."""
+    n = int(round(duration / T))
+    if n < 2:
+        raise ValueError(f"T = {T} s is too long for the {duration} s {what}: need T <= {duration / 2} s")
+    p = np.sin(np.pi * np.arange(n) / n) ** 2
+    return p / p.sum()
+
+
+def _segment(T: float, duration: float, length: float, radius: float | None, what: str) -> np.ndarray:
+    """Inputs driving `length` metres in `duration` seconds, straight or on a left arc."""
+    u1 = length / T * _bell(T, duration, what)
+    u2 = np.zeros_like(u1) if radius is None else u1 / radius
+    return np.stack([u1, u2], axis=-1)
+
+
+def paper_path(T: float, line1: float = 2.0, radius: float = 1.5, line2: float = 2.0) -> Reference:
+    """Section 5.2: 20 s on a horizontal line, 30 s on a circular arc, 20 s on a vertical line.
+
+    The paper gives no lengths. Chosen: a 2 m line along +X1 from the origin, a left quarter
+    circle of radius 1.5 m (tangent-continuous) and a 2 m line along +X2. Peak speeds are then
+    0.2 m/s on the lines and 0.157 m/s / 0.105 rad/s on the arc, well within the motors. On the
+    arc xi2 + w2 ~ 2 u2d reaches 0.21 rad/s, four times eps = 0.05, so law w acts mid-arc while
+    w~ takes the lines and the slow ends of the arc, the alternation of the paper's Fig. 6.
+    """
+    inputs = np.concatenate(
+        [
+            _segment(T, 20.0, line1, None, "first line"),
+            _segment(T, 30.0, radius * np.pi / 2, radius, "arc"),
+            _segment(T, 20.0, line2, None, "second line"),
+        ]
+    )
+    geometry = {"line1_m": line1, "arc_radius_m": radius, "arc_angle_rad": np.pi / 2, "line2_m": line2,
+                "segment_durations_s": [20.0, 30.0, 20.0]}
+    return Reference.from_inputs("paper", T, inputs, np.zeros(3), geometry)
+
+
+def circle(T: float, radius: float = 0.5, duration: float = 14.0) -> Reference:
+    """One full left circle from rest to rest, centred at (0, radius).
+
+    Defaults give peaks of 0.45 m/s and 0.90 rad/s (T u2 = 0.45 rad at T = 0.5 s): a path on
+    which the sampling period matters.
+    """
+    inputs = _segment(T, duration, 2 * np.pi * radius, radius, "circle")
+    geometry = {"radius_m": radius, "duration_s": duration}
+    return Reference.from_inputs("circle", T, inputs, np.zeros(3), geometry)
+
+
+def figure8(T: float, a: float = 1.0, b: float = 0.63, duration: float = 30.0) -> Reference:
+    """A figure-eight on a lemniscate of Gerono, x1 = a sin s, x2 = (b / 2) sin 2s, s in [0, 2 pi].
+
+    b = 0.63 a balances the curvature of the lobe tops (4 b / a^2) and tips (a / b^2), which
+    keeps the turn rate moderate. The phase s(t) = 2 pi (tau - sin(2 pi tau) / (2 pi)),
+    tau = t / duration, starts and ends at rest. Per sample, u2d turns the heading to the curve's
+    tangent at the next sample and u1d makes the chord as long as the curve's chord: the exact
+    model then stays on the curve to O(T^2) (the chord directions differ by that much) and the
+    reference is exactly feasible. The first sample is held at rest, as the controller's dynamic
+    extension starts there (xi2 = 0). Defaults: a 2 m x 0.63 m figure with peaks of 0.50 m/s (at the crossing) and 0.92 rad/s.
+    """
+    n = int(round(duration / T))
+    if n < 8:
+        raise ValueError(f"T = {T} s is too long for the {duration} s figure-eight: need T <= {duration / 8} s")
+    tau = np.arange(n + 1) / n
+    s = 2 * np.pi * (tau - np.sin(2 * np.pi * tau) / (2 * np.pi))
+    pts = np.stack([a * np.sin(s), 0.5 * b * np.sin(2 * s)], axis=-1)
+    # the tangent (a cos s, b cos 2s) never vanishes, so the heading is defined everywhere
+    heading = np.unwrap(np.arctan2(b * np.cos(2 * s), a * np.cos(s)))
+    u2 = np.diff(heading) / T
+    chord = np.linalg.norm(np.diff(pts, axis=0), axis=-1)
+    u1 = chord / (2 * psi(u2, T))
+    inputs = np.concatenate([np.zeros((1, 2)), np.stack([u1, u2], axis=-1)])
+    start = np.array([0.0, 0.0, heading[0]])
+    geometry = {"curve": "lemniscate of Gerono", "a_m": a, "b_m": b, "duration_s": duration}
+    return Reference.from_inputs("figure8", T, inputs, start, geometry)
+
+
+PATHS = {"paper": paper_path, "circle": circle, "figure8": figure8}
+
+
+def make_reference(name: str, T: float) -> Reference:
+    if name not in PATHS:
+        raise ValueError(f"path must be one of {', '.join(PATHS)}, got {name!r}")
+    return PATHS[name](T)
