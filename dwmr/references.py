@@ -73,7 +73,7 @@ def _bell(T: float, duration: float, what: str) -> np.ndarray:
     """sin^2 speed profile of unit sum over round(duration / T) samples."""
     n = int(round(duration / T))
     if n < 2:
-        raise ValueError(f"T = {T} s is too long for the {duration} s {what}: need T <= {duration / 2} s")
+        raise ValueError(f"--T = {T} s is too long for the {duration} s {what}: allowed T <= {duration / 2} s")
     p = np.sin(np.pi * np.arange(n) / n) ** 2
     return p / p.sum()
 
@@ -130,7 +130,7 @@ def figure8(T: float, a: float = 1.0, b: float = 0.63, duration: float = 30.0) -
     """
     n = int(round(duration / T))
     if n < 8:
-        raise ValueError(f"T = {T} s is too long for the {duration} s figure-eight: need T <= {duration / 8} s")
+        raise ValueError(f"--T = {T} s is too long for the {duration} s figure-eight: allowed T <= {duration / 8} s")
     tau = np.arange(n + 1) / n
     s = 2 * np.pi * (tau - np.sin(2 * np.pi * tau) / (2 * np.pi))
     pts = np.stack([a * np.sin(s), 0.5 * b * np.sin(2 * s)], axis=-1)

@@ -1,0 +1,86 @@
+"""The `dwmr` command line: `dwmr run PATH [options]`, `dwmr bench`.
+
+Bad input ends with one line naming the parameter and what is allowed, and exit status 2.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+from dwmr.gains import PAPER_POLES, Poles
+from dwmr.references import PATHS
+from dwmr.spec import PLANTS, RunSpec, execute, summary
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, not argparse's usage block
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _numbers(n: int, what: str):
+    def parse(text: str) -> tuple[float, ...]:
+        try:
+            values = tuple(float(v) for v in text.split(","))
+        except ValueError:
+            values = ()
+        if len(values) != n or not all(math.isfinite(v) for v in values):
+            raise argparse.ArgumentTypeError(f"expected {n} comma-separated finite numbers ({what}), got {text!r}")
+        return values
+
+    return parse
+
+
+def _number(what: str):
+    def parse(text: str) -> float:
+        try:
+            return float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number ({what}), got {text!r}") from None
+
+    return parse
+
+
+def parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="dwmr", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    r = sub.add_parser("run", help="run one closed-loop experiment and write its run directory")
+    r.add_argument("path", choices=list(PATHS), help="reference path")
+    r.add_argument("--plant", choices=PLANTS, default="mujoco", help="plant (default: mujoco)")
+    r.add_argument("--T", type=_number("sampling period > 0 s"), default=0.5, help="sampling period, s (0.5)")
+    r.add_argument("--eps", type=_number("threshold > 0 rad/s"), default=0.05, help="commutation threshold (0.05)")
+    r.add_argument("--init-error", type=_numbers(3, "DX,DY,DTHETA in m, m, rad"), default=(0.0, 0.0, 0.0),
+                   metavar="DX,DY,DTHETA", help="initial pose error (0,0,0)")
+    r.add_argument("--poles-e1", type=_numbers(2, "two poles in (0, 1)"), default=PAPER_POLES.e1, metavar="P,P")
+    r.add_argument("--poles-e2", type=_numbers(3, "three poles in (0, 1)"), default=PAPER_POLES.e2, metavar="P,P,P")
+    r.add_argument("--poles-et1", type=_numbers(1, "one pole in (0, 1)"), default=PAPER_POLES.et1, metavar="P")
+    r.add_argument("--out", type=Path, default=None, help="run directory (default: runs/PATH-PLANT-TIMESTAMP)")
+    r.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
+    r.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
+    b = sub.add_parser("bench", help="benchmark the MuJoCo plant against raw mj_step")
+    b.add_argument("rest", nargs=argparse.REMAINDER)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    if args.command == "bench":
+        from dwmr.bench import main as bench
+
+        return bench(args.rest)
+    try:
+        spec = RunSpec(path=args.path, plant=args.plant, T=args.T, eps=args.eps, init_error=args.init_error,
+                       poles=Poles(e1=args.poles_e1, e2=args.poles_e2, et1=args.poles_et1))
+        out = args.out or Path("runs") / f"{spec.path}-{spec.plant}-{time.strftime('%Y%m%d-%H%M%S')}"
+        metrics = execute(spec, out, rrd=not args.no_rrd, figures=not args.no_figures, progress=sys.stderr.isatty())
+    except ValueError as exc:
+        print(f"dwmr: error: {exc}", file=sys.stderr)
+        return 2
+    print(summary(metrics, out))
+    return 1 if metrics.get("failure") else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

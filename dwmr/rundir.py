@@ -1,0 +1,132 @@
+"""The run directory: `metrics.json`, `signals.csv`, `run.rrd` and the figures of one run.
+
+The file and key names are a contract that studies and users rely on. A directory is written
+under a temporary name and renamed when complete, so that a run killed midway never leaves a
+directory that looks finished.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import tempfile
+import time
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from dwmr.runlog import RunLog
+
+ERRORS = ("e1", "e2", "e3")
+
+
+def compute_metrics(log: RunLog) -> dict:
+    """The summary of a run (metrics.json), from its log alone."""
+    s = log.signals
+    n = log.samples
+    cfg = log.config
+    laws = s["law"] if n else np.array([], dtype=str)
+    m = {
+        "plant": cfg.get("plant"),
+        "path": cfg.get("path"),
+        "controller": cfg.get("controller"),
+        "T": cfg.get("T"),
+        "eps": cfg.get("eps"),
+        "samples": n,
+        "duration_s": n * cfg["T"],
+        "poles": cfg.get("poles"),
+        "gains": cfg.get("gains"),
+        "law_counts": {"w": int(np.sum(laws == "w")), "w_tilde": int(np.sum(laws == "w_tilde"))},
+        "switches": int(np.sum(laws[1:] != laws[:-1])) if n > 1 else 0,
+        "max_abs_error": {e: float(np.max(np.abs(s[e]))) if n else None for e in ERRORS},
+        "rms_error": {e: float(np.sqrt(np.mean(s[e] ** 2))) if n else None for e in ERRORS},
+        "failure": log.failure,
+        "wall_s": log.metrics.get("wall_s"),
+    }
+    if n:
+        dx = s["x1_true"] - s["x1_d"]
+        dy = s["x2_true"] - s["x2_d"]
+        m["max_position_error_true"] = float(np.max(np.hypot(dx, dy)))
+        m["max_heading_error_true"] = float(np.max(np.abs(s["theta0_true"] - s["theta0_d"])))
+    if m["wall_s"]:
+        m["realtime_factor"] = m["duration_s"] / m["wall_s"]
+    m["versions"] = {pkg: _version(pkg) for pkg in ("dwmr", "numpy", "mujoco", "dm_control", "rerun-sdk")}
+    m["config"] = cfg
+    return m
+
+
+def _version(pkg: str) -> str | None:
+    try:
+        return metadata.version(pkg)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def write_signals(path: Path, log: RunLog) -> None:
+    """signals.csv: one row per sample, full float precision (repr round-trips)."""
+    names = list(log.signals)
+    cols = [log.signals[n].tolist() for n in names]
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        w.writerows(zip(*cols))
+
+
+def check_writable(out: Path) -> Path:
+    """Fail early, with the parameter's name, if the run directory cannot be written."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out}: exists and is not a directory")
+    if out.is_dir() and any(out.iterdir()) and not (out / "metrics.json").exists():
+        raise ValueError(f"--out {out}: a non-empty folder that is not a run directory; name a new one")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        os.rmdir(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    except OSError as exc:
+        raise ValueError(f"--out {out}: cannot create a directory there ({exc.strerror})") from None
+    return out
+
+
+def write_run_dir(out: Path, log: RunLog, rrd: bool = True, figures: bool = True) -> dict:
+    """Write the whole run directory atomically; returns the metrics."""
+    out = check_writable(Path(out))
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        if rrd:
+            from dwmr.recording import write_rrd  # rerun is imported only when recording
+
+            wall = _timed(write_rrd, tmp / "run.rrd", log)
+            log.metrics["rrd_write_s"] = wall
+        if figures:
+            from dwmr.figures import write_figures
+
+            write_figures(tmp, log)
+        metrics = compute_metrics(log)
+        metrics.update({k: v for k, v in log.metrics.items() if k not in metrics})
+        write_signals(tmp / "signals.csv", log)
+        (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2, default=_jsonable) + "\n")
+        if out.exists():
+            shutil.rmtree(out)
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return metrics
+
+
+def _timed(fn, *args) -> float:
+    t0 = time.perf_counter()
+    fn(*args)
+    return time.perf_counter() - t0
+
+
+def _jsonable(obj):
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON-serialisable: {type(obj).__name__}")

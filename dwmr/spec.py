@@ -1,0 +1,112 @@
+"""A run, described as data: which path, plant, controller, period, gains and initial error.
+
+`RunSpec` is what the command line, the experiment scripts and the study runners build; `execute`
+turns one into a run directory. There is one way to run dwmr, and this is it.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from dwmr.gains import PAPER_POLES, Poles
+from dwmr.loop import run
+from dwmr.references import PATHS, make_reference
+from dwmr.rundir import check_writable, write_run_dir
+from dwmr.runlog import RunLog
+
+PLANTS = ("mujoco", "kinematic")
+CONTROLLERS = ("exact",)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Defaults are the paper's experiment (Section 5.2) on the MuJoCo prototype."""
+
+    path: str = "paper"
+    plant: str = "mujoco"
+    controller: str = "exact"
+    T: float = 0.5
+    eps: float = 0.05
+    poles: Poles = field(default_factory=lambda: PAPER_POLES)
+    init_error: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    plant_options: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.path not in PATHS:
+            raise ValueError(f"path must be one of {', '.join(PATHS)}, got {self.path!r}")
+        if self.plant not in PLANTS:
+            raise ValueError(f"--plant must be one of {', '.join(PLANTS)}, got {self.plant!r}")
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"--controller must be one of {', '.join(CONTROLLERS)}, got {self.controller!r}")
+        if not (math.isfinite(self.T) and self.T > 0):
+            raise ValueError(f"--T must be a finite period > 0 s, got {self.T}")
+        if not (math.isfinite(self.eps) and self.eps > 0):
+            raise ValueError(f"--eps must be a finite threshold > 0 rad/s, got {self.eps}")
+        if len(self.init_error) != 3 or not all(math.isfinite(v) for v in self.init_error):
+            raise ValueError(f"--init-error must be three finite numbers DX,DY,DTHETA, got {self.init_error}")
+
+    def as_config(self) -> dict:
+        d = asdict(self)
+        d["poles"] = {k: list(v) for k, v in d["poles"].items()}
+        d["init_error"] = list(self.init_error)
+        return d
+
+
+def build(spec: RunSpec):
+    """(controller, plant, reference) for a spec."""
+    reference = make_reference(spec.path, spec.T)
+    if spec.plant == "kinematic":
+        from dwmr.plant import KinematicPlant
+
+        plant = KinematicPlant(spec.T, **spec.plant_options)
+    else:
+        from dwmr.prototype.plant import MujocoPlant  # MuJoCo is loaded only when asked for
+
+        plant = MujocoPlant(spec.T, **spec.plant_options)
+    from dwmr.laws import CommutedController
+
+    controller = CommutedController(spec.T, poles=spec.poles, eps=spec.eps)
+    return controller, plant, reference
+
+
+def simulate(spec: RunSpec, progress=None) -> RunLog:
+    controller, plant, reference = build(spec)
+    return run(controller, plant, reference, init_error=spec.init_error, config={"spec": spec.as_config()},
+               progress=progress)
+
+
+def execute(spec: RunSpec, out: Path, rrd: bool = True, figures: bool = True, progress: bool = False) -> dict:
+    """Run `spec` and write its run directory at `out`; returns the metrics."""
+    check_writable(Path(out))
+    if progress:
+        from tqdm import tqdm
+
+        n = make_reference(spec.path, spec.T).last + 1
+        with tqdm(total=n, unit="sample", desc=f"{spec.path} on {spec.plant}", leave=False) as bar:
+            log = simulate(spec, progress=lambda k: bar.update(1))
+    else:
+        log = simulate(spec)
+    return write_run_dir(Path(out), log, rrd=rrd, figures=figures)
+
+
+def summary(metrics: dict, out: Path) -> str:
+    """The paragraph printed at the end of a run."""
+    err = metrics["max_abs_error"]
+    lines = [
+        f"{metrics['path']} path on the {metrics['plant']} plant, T = {metrics['T']} s, "
+        f"{metrics['samples']} samples ({metrics['duration_s']:.1f} s simulated in {metrics['wall_s']:.2f} s wall).",
+    ]
+    if metrics.get("failure"):
+        lines.append(f"The run FAILED at {metrics['failure']}; what was logged until then is kept.")
+    if err["e1"] is not None:
+        lines.append(
+            f"Max |e1|, |e2| = {err['e1']:.3g}, {err['e2']:.3g} m, |e3| = {err['e3']:.3g} rad (odometry); "
+            f"max true position error {metrics['max_position_error_true']:.3g} m. "
+            f"Laws: w {metrics['law_counts']['w']}, w~ {metrics['law_counts']['w_tilde']} samples, "
+            f"{metrics['switches']} switches."
+        )
+    lines.append(f"Run directory: {out}")
+    if (Path(out) / "run.rrd").exists():
+        lines.append(f"Open the recording with: rerun {Path(out) / 'run.rrd'}")
+    return "\n".join(lines)
