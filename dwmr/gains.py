@@ -42,9 +42,9 @@ class Poles:
         object.__setattr__(self, "et1", _check_poles("--poles-et1", self.et1, 1))
 
     def gains(self) -> "Gains":
-        k1, k0 = coefficients(self.e1)
-        m2, m1, m0 = coefficients(self.e2)
-        (kt0,) = coefficients(self.et1)
+        k1, k0 = coefficients(self.e1).tolist()
+        m2, m1, m0 = coefficients(self.e2).tolist()
+        (kt0,) = coefficients(self.et1).tolist()
         return Gains(k1=k1, k0=k0, m2=m2, m1=m1, m0=m0, kt0=kt0)
 
 

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from dwmr.controller import Action, ControlFailure
-from dwmr.gains import PAPER_POLES, Poles
+from dwmr.gains import PAPER_POLES, Gains, Poles
 from dwmr.kinematics import psi
 from dwmr.references import Reference
 
@@ -27,11 +27,16 @@ def distance_to_multiple(d: float, T: float) -> tuple[float, int]:
 
 
 class CommutedController:
-    """The commutation scheme (21) between laws w and w~ (mode 'commuted'), or one law alone."""
+    """The commutation scheme (21) between laws w and w~ (mode 'commuted'), or one law alone.
+
+    The gains come from `poles`; `gains` overrides them with coefficients used as given (only to
+    show what the printed, unsigned gains of Section 5.2 do).
+    """
 
     name = "exact"
 
-    def __init__(self, T: float, poles: Poles = PAPER_POLES, eps: float = 0.05, mode: str = "commuted"):
+    def __init__(self, T: float, poles: Poles = PAPER_POLES, eps: float = 0.05, mode: str = "commuted",
+                 gains: Gains | None = None):
         if not (math.isfinite(T) and T > 0):
             raise ValueError(f"T must be a finite period > 0 s, got {T}")
         if not (math.isfinite(eps) and eps > 0):
@@ -39,7 +44,7 @@ class CommutedController:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
         self.T, self.eps, self.mode, self.poles = float(T), float(eps), mode, poles
-        self.gains = poles.gains()
+        self.gains = poles.gains() if gains is None else gains
 
     def describe(self) -> dict:
         return {
@@ -90,10 +95,15 @@ class CommutedController:
             e1p = x1 * sg - x2 * cg - y1d[k + 1]
             nabla1 = y1d[k + 2] - g.k1 * e1p - g.k0 * e1
             phi = 0.5 * (nabla2 + th + T * xi2)
-            w1 = (x1 * math.sin(phi) - x2 * math.cos(phi) - nabla1) / (two_psi * math.sin(0.5 * (th - nabla2)))
+            den = two_psi * math.sin(0.5 * (th - nabla2))
+            if den == 0.0:
+                raise ControlFailure(k, f"law w is singular: xi2 + w2 = {xi2 + w2:.6g} rad/s lies on S-bar (eq. 12)")
+            w1 = (x1 * math.sin(phi) - x2 * math.cos(phi) - nabla1) / den
         else:  # eqs. 18-19
             et1 = x1 * ch + x2 * sh - yt1d[k]
             v1 = yt1d[k + 1] - g.kt0 * et1
+            if two_psi == 0.0:
+                raise ControlFailure(k, f"law w~ is singular: psi(xi2) = 0 at xi2 = {xi2:.6g} rad/s (eq. 17)")
             w1 = (v1 - x1 * cg - x2 * sg) / two_psi
         if not (math.isfinite(w1) and math.isfinite(w2)):
             raise ControlFailure(k, f"law {law} gave non-finite w = ({w1}, {w2}) at xi2 + w2 = {xi2 + w2:.6g} rad/s")
