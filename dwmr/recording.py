@@ -115,11 +115,19 @@ def _md_value(v: object) -> str:
 
 
 def _md_table(d: dict) -> str:
-    if not d:
+    """Scalar entries as a key | value table (nested ones go to the JSON block)."""
+    flat = {k: v for k, v in d.items() if not isinstance(v, (dict, list, tuple))}
+    short = {k: v for k, v in d.items() if isinstance(v, (list, tuple)) and len(json.dumps(v, default=str)) <= 60}
+    rows = {**flat, **short}
+    if not rows:
         return "_none_\n"
-    rows = ["| key | value |", "|---|---|"]
-    rows += [f"| {k} | {_md_value(v)} |" for k, v in d.items()]
-    return "\n".join(rows) + "\n"
+    lines = ["| key | value |", "|---|---|"]
+    lines += [f"| {k} | {_md_value(v)} |" for k, v in rows.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _md_json(d: dict) -> str:
+    return "```json\n" + json.dumps(d, indent=2, default=str) + "\n```\n"
 
 
 def config_markdown(log: RunLog) -> str:
@@ -131,15 +139,17 @@ def config_markdown(log: RunLog) -> str:
         parts.append(f"**Failed:** {log.failure}\n")
     else:
         parts.append(f"Completed: {log.samples} samples.\n")
-    parts.append("## Configuration\n")
-    parts.append(_md_table(cfg))
-    parts.append("## Metrics\n")
-    parts.append(_md_table(log.metrics or {}))
     counts: dict[str, int] = {}
     for ev in log.events:
         counts[ev.kind] = counts.get(ev.kind, 0) + 1
     parts.append("## Events\n")
     parts.append(_md_table(counts))
+    parts.append("## Configuration\n")
+    parts.append(_md_table(cfg))
+    parts.append(_md_json(cfg))
+    parts.append("## Metrics\n")
+    parts.append(_md_table(log.metrics or {}))
+    parts.append(_md_json(log.metrics or {}))
     return "\n".join(parts)
 
 
