@@ -1,0 +1,1 @@
+"""dwmr: a MuJoCo testbed for discrete-time path tracking of a differential-drive mobile robot."""

@@ -1,0 +1,5 @@
+import sys
+
+from dwmr.cli import main
+
+sys.exit(main())

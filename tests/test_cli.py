@@ -1,0 +1,83 @@
+"""The command line: a run directory from `dwmr run`, and one-line errors with exit status 2."""
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+SIGNAL_COLUMNS = ["k", "t", "x1", "x2", "theta0", "xi1", "xi2", "x1_d", "x2_d", "theta0_d", "w1", "w2", "law",
+                  "e1", "e2", "e3", "x1_true", "x2_true", "theta0_true"]
+METRIC_KEYS = ["plant", "path", "T", "eps", "samples", "duration_s", "poles", "gains", "law_counts", "switches",
+               "max_abs_error", "rms_error", "wall_s"]
+
+
+def dwmr(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "dwmr", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_run_paper_on_the_kinematic_plant_writes_the_run_directory(tmp_path):
+    out = tmp_path / "run"
+    res = dwmr("run", "paper", "--plant", "kinematic", "--out", str(out), "--no-rrd")
+    assert res.returncode == 0, res.stderr
+    assert str(out) in res.stdout
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(METRIC_KEYS) <= set(metrics)
+    assert set(metrics["gains"]) == {"k1", "k0", "m2", "m1", "m0", "kt0"}
+    assert metrics["plant"] == "kinematic" and metrics["path"] == "paper" and metrics["T"] == 0.5
+    assert metrics["samples"] == 141 and metrics["duration_s"] == 70.5
+    assert max(metrics["max_abs_error"].values()) < 1e-9
+    assert metrics["law_counts"]["w"] + metrics["law_counts"]["w_tilde"] == metrics["samples"]
+    with open(out / "signals.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert set(SIGNAL_COLUMNS) <= set(rows[0])
+    assert len(rows) == metrics["samples"]
+    assert [int(r["k"]) for r in rows] == list(range(len(rows)))
+    e1 = np.array([float(r["e1"]) for r in rows])
+    assert np.abs(e1).max() == pytest.approx(metrics["max_abs_error"]["e1"], rel=1e-12)
+    # on the kinematic plant the measured pose is the true pose
+    assert all(r["x1"] == r["x1_true"] and r["theta0"] == r["theta0_true"] for r in rows)
+    assert sorted(p.name for p in out.glob("fig*.png")) == [
+        "fig5_path.png", "fig6_commutation.png", "fig7_inputs.png", "fig8_voltages.png", "fig9_errors.png"]
+
+
+@pytest.mark.parametrize(
+    "args, names",
+    [
+        (["--T", "0"], "--T"),
+        (["--T", "-0.5"], "--T"),
+        (["--T", "abc"], "--T"),
+        (["--T", "nan"], "--T"),
+        (["--T", "40"], "--T"),
+        (["--eps", "0"], "--eps"),
+        (["--eps", "-1"], "--eps"),
+        (["--poles-e1", "1.2,0.5"], "--poles-e1"),
+        (["--poles-e1", "0.5,0.5"], "--poles-e1"),
+        (["--poles-e2", "0.5,0.4"], "--poles-e2"),
+        (["--poles-et1", "0"], "--poles-et1"),
+        (["--init-error", "0,nan,0"], "--init-error"),
+        (["--init-error", "0,0"], "--init-error"),
+        (["--out", "/proc/no/such/dir"], "--out"),
+        (["--plant", "hovercraft"], "--plant"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_status_2(args, names):
+    res = dwmr("run", "paper", "--plant", "kinematic", "--no-rrd", "--no-figures", *args)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and names in lines[0], res.stderr
+    assert "Traceback" not in res.stderr
+
+
+def test_unknown_path_is_one_line_and_exit_status_2():
+    res = dwmr("run", "square")
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
+    assert "paper" in res.stderr and "figure8" in res.stderr
+
+
+def test_out_that_is_a_file_is_rejected(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("x")
+    res = dwmr("run", "circle", "--plant", "kinematic", "--out", str(f))
+    assert res.returncode == 2 and "--out" in res.stderr
