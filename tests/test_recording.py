@@ -155,3 +155,19 @@ def test_write_is_fast(tmp_path):
     start = time.perf_counter()
     write_rrd(tmp_path / "run.rrd", log)
     assert time.perf_counter() - start < 1.0
+
+
+def test_default_blueprint_has_the_paper_layout(rrd):
+    reader = rr.chunk.RrdReader(rrd)
+    stream = reader.stream(store=reader.blueprints()[0]).filter(components="ViewBlueprint:class_identifier")
+    kinds = [v[0] for chunk in stream for v in chunk.to_record_batch().column("ViewBlueprint:class_identifier").to_pylist()]
+    assert kinds.count("3D") == 1  # the floor plan, looking down
+    assert "StateTimeline" in kinds and "TextLog" in kinds and "TextDocument" in kinds
+    assert kinds.count("TimeSeries") >= 6  # Figs. 7 (2), 8, 9 (2), distance to S-bar
+    names = [
+        v[0]
+        for chunk in reader.stream(store=reader.blueprints()[0]).filter(components="ViewBlueprint:display_name")
+        for v in chunk.to_record_batch().column("ViewBlueprint:display_name").to_pylist()
+    ]
+    for fig in ("Fig. 5", "Fig. 6", "Fig. 7", "Fig. 8", "Fig. 9"):
+        assert any(n.startswith(fig) for n in names), fig
