@@ -1,0 +1,138 @@
+"""Loading the prototype's MJCF and applying variations to it.
+
+The XML files in models/ hold the nominal robot. A variation (wheel radius or axle length of the
+simulated robot, friction, payload, motor constants) is a `ModelParams`; `build_mjcf` loads the
+scene with dm_control.mjcf and edits the loaded element tree, `compile_model` turns it into a raw
+`mujoco.MjModel` for the hot loop. XML copies are never edited.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+# dm_control picks an OpenGL backend on import; without a display the default (glfw) warns.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+from dm_control import mjcf  # noqa: E402
+
+from dwmr.prototype.motor import MotorParams, _non_negative, _positive  # noqa: E402
+
+MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
+ROBOT_XML = MODELS_DIR / "dwmr.xml"
+SCENE_XML = MODELS_DIR / "scene.xml"
+
+# Nominal values as written in models/dwmr.xml (the paper's geometry, Section 5.1).
+NOMINAL_WHEEL_RADIUS = 0.065
+NOMINAL_WHEEL_SEPARATION = 0.288
+CASTOR_RADIUS = 0.025
+
+
+@dataclass(frozen=True)
+class ModelParams:
+    """The simulated robot. Defaults reproduce models/dwmr.xml exactly (tested).
+
+    wheel_radius, wheel_separation: of the simulated robot; the controller keeps the nominal ones,
+        so changing these makes a model mismatch.
+    chassis_mass: the aluminium shell (the rest: battery 2.3, motors 2 x 0.35, electronics 0.5,
+        wheels 2 x 0.25, castors 2 x 0.1 kg).
+    payload_mass, payload_pos: an extra 0.1 m box fixed to the chassis (body frame, m).
+    floor_friction: sliding friction coefficient of the wheel/floor contacts.
+    motor: the simulated motors (constants and gearbox friction), the same for both wheels.
+    timestep: physics timestep, s.
+    """
+
+    wheel_radius: float = NOMINAL_WHEEL_RADIUS
+    wheel_separation: float = NOMINAL_WHEEL_SEPARATION
+    chassis_mass: float = 4.0
+    payload_mass: float = 0.0
+    payload_pos: tuple[float, float, float] = (0.10, 0.0, 0.17)
+    floor_friction: float = 1.0
+    motor: MotorParams = field(default_factory=MotorParams)
+    timestep: float = 0.001
+
+    def __post_init__(self) -> None:
+        _positive("wheel_radius", self.wheel_radius, "m")
+        if not self.wheel_radius <= 0.5:
+            raise ValueError(f"wheel_radius must be in (0, 0.5] m, got {self.wheel_radius}")
+        _positive("wheel_separation", self.wheel_separation, "m")
+        if not self.wheel_separation <= 2.0:
+            raise ValueError(f"wheel_separation must be in (0, 2] m, got {self.wheel_separation}")
+        _positive("chassis_mass", self.chassis_mass, "kg")
+        _non_negative("payload_mass", self.payload_mass, "kg")
+        if len(self.payload_pos) != 3 or not all(math.isfinite(c) for c in self.payload_pos):
+            raise ValueError(f"payload_pos must be 3 finite coordinates in m, got {self.payload_pos}")
+        _positive("floor_friction", self.floor_friction, "(coefficient)")
+        if not isinstance(self.motor, MotorParams):
+            raise ValueError(f"motor must be a MotorParams, got {type(self.motor).__name__}")
+        _positive("timestep", self.timestep, "s")
+        if not self.timestep <= 0.01:
+            raise ValueError(f"timestep must be in (0, 0.01] s, got {self.timestep}")
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d["payload_pos"] = list(self.payload_pos)
+        return d
+
+
+def build_mjcf(params: ModelParams = ModelParams()) -> mjcf.RootElement:
+    """The scene as a dm_control.mjcf tree with `params` applied to the robot."""
+    root = mjcf.from_path(str(SCENE_XML))
+    p = params
+    r = p.wheel_radius
+    root.option.timestep = p.timestep
+
+    chassis = root.find("body", "chassis")
+    chassis.pos = [0.0, 0.0, r]
+    half = 0.5 * p.wheel_separation
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        wheel = root.find("body", f"{side}_wheel_link")
+        wheel.pos = [0.0, sign * half, 0.0]
+        col = root.find("geom", f"{side}_wheel_collision")
+        width2 = col.size[1]
+        col.size = [r, width2, r]
+        col.friction = [p.floor_friction, 0.005, 0.0001]
+        vis = root.find("geom", f"{side}_wheel_visual")
+        vis.size = [r, width2]
+        # castors keep their bottom on the floor whatever the wheel radius
+        castor = root.find("body", f"{side}_castor")
+        castor.pos = [castor.pos[0], castor.pos[1], CASTOR_RADIUS - r]
+
+    root.find("geom", "chassis_shell").mass = p.chassis_mass
+    root.find("geom", "floor").friction = [p.floor_friction, 0.005, 0.0001]
+
+    m = p.motor
+    jdef = root.default.find("default", "dwmr").joint
+    jdef.damping = m.viscous
+    jdef.frictionloss = m.coulomb
+    jdef.armature = m.armature
+    gdef = root.default.find("default", "dwmr").general
+    gdef.gear = [m.gear]
+    gdef.gainprm = [m.gainprm]
+    gdef.biasprm = [0.0, 0.0, m.biasprm2]
+    gdef.ctrlrange = [-m.v_max, m.v_max]
+
+    if p.payload_mass > 0:
+        body = chassis.add("body", name="payload", pos=list(p.payload_pos))
+        body.add("geom", name="payload_box", type="box", size=[0.05, 0.05, 0.05],
+                 mass=p.payload_mass, contype=0, conaffinity=0, group=1,
+                 rgba=[0.8, 0.4, 0.1, 1])
+
+    key = root.find("key", "home")
+    qpos = list(key.qpos)
+    qpos[2] = r
+    key.qpos = qpos
+    return root
+
+
+def compile_model(params: ModelParams = ModelParams()) -> mujoco.MjModel:
+    """A raw MjModel of the scene with `params` applied (for stepping with plain mujoco)."""
+    root = build_mjcf(params)
+    return mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
+
+
+def load_scene() -> mujoco.MjModel:
+    """The nominal scene straight from XML, without dm_control."""
+    return mujoco.MjModel.from_xml_path(str(SCENE_XML))
