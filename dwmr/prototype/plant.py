@@ -1,0 +1,371 @@
+"""The MuJoCo prototype plant: physics + inner loop + encoders + odometry behind `dwmr.plant.Plant`.
+
+`hold(u1, u2)` turns (u1, u2) into wheel-speed setpoints with the controller's nominal r and l,
+then runs T / timestep ticks; each tick reads the encoders (quantised motor-shaft angle of the
+current state), updates the speed estimates, the PIDs and the odometry, writes the two voltages
+and calls `mujoco.mj_step` once. The loop body is the arithmetic of `inner_loop.py` and
+`odometry.py` inlined on plain floats (tests/test_inner_loop.py replays it through those classes).
+
+The controller sees only odometry (`Hold.measured`); the true pose of the axle centre
+(`Hold.true`, heading unwrapped) is for evaluation. `Hold.trace` holds the true motion at every
+physics tick (1 kHz, see `trace_every`).
+"""
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from dwmr.plant import Hold
+from dwmr.prototype.inner_loop import TWO_PI, InnerLoopParams
+from dwmr.prototype.model import ModelParams, compile_model
+from dwmr.prototype.motor import feedforward_voltage
+
+# Leaving the floor: the axle centre rises this much above its resting height, or the chassis
+# tilts this much (at 0.05 rad the castors, 0.30 m ahead of the axle, are 15 mm up). In normal
+# driving the axle height varies by micrometres (contact penetration ~0.1 mm).
+LIFT_LIMIT = 0.005  # m
+TILT_LIMIT = 0.05  # rad
+
+SETTLE_TIME = 1.0  # s of settling at construction to find the resting height and pitch
+
+
+class PlantFailure(RuntimeError):
+    """The simulation left its domain (non-finite state, MuJoCo warning, robot off the floor)."""
+
+
+def ticks_per_sample(T: float, timestep: float) -> int:
+    """T / timestep as an integer, or ValueError if T is not a positive integer multiple."""
+    if not (isinstance(T, (int, float)) and math.isfinite(T) and T > 0):
+        raise ValueError(f"T must be a finite period > 0 s, got {T}")
+    n = round(T / timestep)
+    if n < 1 or abs(n * timestep - T) > 1e-9 * max(1.0, T):
+        raise ValueError(
+            f"T must be a positive integer multiple of the physics timestep {timestep} s, got {T}"
+        )
+    return n
+
+
+class MujocoPlant:
+    """The prototype of Section 5.1 simulated in MuJoCo, held at (u1, u2) for T at a time."""
+
+    name = "mujoco"
+    trace_columns: tuple[str, ...] = ("t", "x1", "x2", "theta0", "phi_r", "phi_l", "v_r", "v_l")
+
+    def __init__(
+        self,
+        T: float,
+        params: ModelParams = ModelParams(),
+        loop: InnerLoopParams = InnerLoopParams(),
+        trace_every: int = 1,
+    ):
+        if not isinstance(params, ModelParams):
+            raise ValueError(f"params must be a ModelParams, got {type(params).__name__}")
+        if not isinstance(loop, InnerLoopParams):
+            raise ValueError(f"loop must be an InnerLoopParams, got {type(loop).__name__}")
+        if not (isinstance(trace_every, int) and trace_every >= 1):
+            raise ValueError(f"trace_every must be an integer >= 1 tick, got {trace_every}")
+        self.params = params
+        self.loop = loop
+        self.dt = params.timestep
+        self.n = ticks_per_sample(T, self.dt)
+        self.T = self.n * self.dt
+        self.trace_every = trace_every
+
+        self.model = m = compile_model(params)
+        self.data = d = mujoco.MjData(m)
+        self._qr = int(m.jnt_qposadr[m.joint("right_wheel").id])
+        self._ql = int(m.jnt_qposadr[m.joint("left_wheel").id])
+        self._cr = int(m.actuator_ctrladr[m.actuator("right_motor").id])
+        self._cl = int(m.actuator_ctrladr[m.actuator("left_motor").id])
+        root = m.joint("root")
+        if int(m.jnt_qposadr[root.id]) != 0:
+            raise RuntimeError("the free joint 'root' must come first in qpos")
+        # Bound once: memoryviews index to plain Python floats without numpy scalars.
+        self._qpos = memoryview(d.qpos)
+        self._ctrl = memoryview(d.ctrl)
+        self._badwarn = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
+                         mujoco.mjtWarning.mjWARN_BADQVEL)
+
+        # Encoders count the simulated motor shaft (simulated gear); the controller interprets
+        # counts with its nominal gear, r and l.
+        self._k_count = params.motor.gear * loop.counts_per_rev / TWO_PI
+        self._cpw = loop.counts_per_wheel_rad
+        self._settle()
+        self._rows = -(-self.n // trace_every)
+        self._qbuf = np.empty((self._rows, m.nq))
+        self._vbuf = np.empty((self._rows, 2))
+        self.reset(np.zeros(3))
+
+    # -- set-up -----------------------------------------------------------------------------
+    def _settle(self) -> None:
+        """Let the robot come to rest at the origin once, to learn its resting height and pitch
+        (contact penetration ~0.1 mm, castors and wheels not quite equally loaded)."""
+        m, d = self.model, self.data
+        mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
+        for _ in range(round(SETTLE_TIME / self.dt)):
+            mujoco.mj_step(m, d)
+        self._check_warnings(0.0, SETTLE_TIME, "settling")
+        w, x, y, z = d.qpos[3:7]
+        yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        q_unyaw = np.array([math.cos(-yaw / 2), 0.0, 0.0, math.sin(-yaw / 2)])
+        q = np.empty(4)
+        mujoco.mju_mulQuat(q, q_unyaw, d.qpos[3:7].copy())
+        self._rest_z = float(d.qpos[2])
+        self._rest_quat = q / np.linalg.norm(q)
+
+    def reset(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Place the axle centre at rest at pose (x1, x2, theta0); odometry starts there."""
+        pose = np.asarray(pose, dtype=float)
+        if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+            raise ValueError(f"pose must be 3 finite numbers (x1, x2, theta0), got {pose!r}")
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        x1, x2, th = (float(v) for v in pose)
+        qyaw = np.array([math.cos(th / 2), 0.0, 0.0, math.sin(th / 2)])
+        q = np.empty(4)
+        mujoco.mju_mulQuat(q, qyaw, self._rest_quat)
+        d.qpos[0:3] = (x1, x2, self._rest_z)
+        d.qpos[3:7] = q
+        d.qpos[self._qr] = 0.0
+        d.qpos[self._ql] = 0.0
+        mujoco.mj_forward(m, d)
+        # inner-loop state
+        cr = math.floor(self._qpos[self._qr] * self._k_count)
+        cl = math.floor(self._qpos[self._ql] * self._k_count)
+        W = self.loop.speed_window
+        self._ring_r = [cr] * W
+        self._ring_l = [cl] * W
+        self._j = 0
+        self._prev_cr, self._prev_cl = cr, cl
+        self._int_r = self._int_l = 0.0
+        self._pw_r = self._pw_l = 0.0
+        self._odo = [x1, x2, th]
+        self._theta_true = th
+        self._warn0 = self._warning_count()
+        return np.array([x1, x2, th]), np.array([x1, x2, th])
+
+    # -- the hot loop ----------------------------------------------------------------------
+    def hold(self, u1: float, u2: float) -> Hold:
+        u1 = float(u1)
+        u2 = float(u2)
+        if not (math.isfinite(u1) and math.isfinite(u2)):
+            raise ValueError(f"(u1, u2) must be finite, got ({u1}, {u2})")
+        lp = self.loop
+        motor = lp.motor
+        sp_r, sp_l = lp.setpoints(u1, u2)
+        ff_r = feedforward_voltage(sp_r, motor, lp.friction_compensation)
+        ff_l = feedforward_voltage(sp_l, motor, lp.friction_compensation)
+
+        m, d = self.model, self.data
+        step = mujoco.mj_step
+        qp, ctrl = self._qpos, self._ctrl
+        qr, ql, cr_i, cl_i = self._qr, self._ql, self._cr, self._cl
+        floor, cos, sin = math.floor, math.cos, math.sin
+        kc = self._k_count
+        dt = self.dt
+        W = lp.speed_window
+        k_speed = 1.0 / (self._cpw * W * dt)
+        kp, kidt, kd_dt = lp.kp, lp.ki * dt, lp.kd / dt
+        vmax = motor.v_max
+        vmin = -vmax
+        ks = 0.5 * lp.wheel_radius / self._cpw
+        kth = 0.5 * lp.wheel_radius / (lp.half_axle * self._cpw)
+        ring_r, ring_l, j = self._ring_r, self._ring_l, self._j
+        pcr, pcl = self._prev_cr, self._prev_cl
+        c0r, c0l = pcr, pcl
+        ir, il, pwr, pwl = self._int_r, self._int_l, self._pw_r, self._pw_l
+        ox, oy, oth = self._odo
+        every = self.trace_every
+        qbuf, vbuf = self._qbuf, self._vbuf
+        qpos_arr = d.qpos
+        t0 = d.time
+        sum_vr = sum_vl = 0.0
+        nsat = 0
+        row = 0
+        cnt = every - 1
+
+        for _ in range(self.n):
+            # encoders: quantised motor-shaft angle of the current state
+            cr = floor(qp[qr] * kc)
+            cl = floor(qp[ql] * kc)
+            # wheel speed from counts over the window
+            wr = (cr - ring_r[j]) * k_speed
+            wl = (cl - ring_l[j]) * k_speed
+            ring_r[j] = cr
+            ring_l[j] = cl
+            j += 1
+            if j == W:
+                j = 0
+            # PID + feed-forward, conditional-integration anti-windup, saturation
+            sat = False
+            er = sp_r - wr
+            ir_new = ir + kidt * er
+            vr = ff_r + kp * er + ir_new - kd_dt * (wr - pwr)
+            pwr = wr
+            if vr > vmax:
+                vr = vmax
+                sat = True
+                if er <= 0.0:
+                    ir = ir_new
+            elif vr < vmin:
+                vr = vmin
+                sat = True
+                if er >= 0.0:
+                    ir = ir_new
+            else:
+                ir = ir_new
+            el = sp_l - wl
+            il_new = il + kidt * el
+            vl = ff_l + kp * el + il_new - kd_dt * (wl - pwl)
+            pwl = wl
+            if vl > vmax:
+                vl = vmax
+                sat = True
+                if el <= 0.0:
+                    il = il_new
+            elif vl < vmin:
+                vl = vmin
+                sat = True
+                if el >= 0.0:
+                    il = il_new
+            else:
+                il = il_new
+            # odometry: exact arc per increment
+            dr = cr - pcr
+            dl = cl - pcl
+            if dr or dl:
+                ds = ks * (dr + dl)
+                diff = dr - dl
+                if diff:
+                    h = 0.5 * kth * diff
+                    ds *= sin(h) / h
+                    g = oth + h
+                    ox += ds * cos(g)
+                    oy += ds * sin(g)
+                    oth += h + h
+                else:
+                    ox += ds * cos(oth)
+                    oy += ds * sin(oth)
+                pcr = cr
+                pcl = cl
+            ctrl[cr_i] = vr
+            ctrl[cl_i] = vl
+            step(m, d)
+            sum_vr += vr
+            sum_vl += vl
+            if sat:
+                nsat += 1
+            cnt += 1
+            if cnt == every:
+                cnt = 0
+                qbuf[row] = qpos_arr
+                vbuf[row, 0] = vr
+                vbuf[row, 1] = vl
+                row += 1
+
+        # the sample instant at the end of the hold: one more encoder read for odometry (the
+        # next hold's first tick reads the same counts, so its increment is zero)
+        cr = floor(qp[qr] * kc)
+        cl = floor(qp[ql] * kc)
+        dr = cr - pcr
+        dl = cl - pcl
+        if dr or dl:
+            ds = ks * (dr + dl)
+            diff = dr - dl
+            if diff:
+                h = 0.5 * kth * diff
+                ds *= sin(h) / h
+                g = oth + h
+                ox += ds * cos(g)
+                oy += ds * sin(g)
+                oth += h + h
+            else:
+                ox += ds * cos(oth)
+                oy += ds * sin(oth)
+        self._prev_cr, self._prev_cl = cr, cl
+        self._ring_r, self._ring_l, self._j = ring_r, ring_l, j
+        self._int_r, self._int_l, self._pw_r, self._pw_l = ir, il, pwr, pwl
+        self._odo = [ox, oy, oth]
+
+        trace = self._make_trace(t0, row)
+        self._theta_true = float(trace[-1, 3])
+        n = self.n
+        T = self.T
+        omega_r = (cr - c0r) / (self._cpw * T)
+        omega_l = (cl - c0l) / (self._cpw * T)
+        r, l = lp.wheel_radius, lp.half_axle
+        extras = {
+            "v_r": sum_vr / n,
+            "v_l": sum_vl / n,
+            "omega_r": omega_r,
+            "omega_l": omega_l,
+            "u1_meas": 0.5 * r * (omega_r + omega_l),
+            "u2_meas": 0.5 * r * (omega_r - omega_l) / l,
+            "sat": nsat / n,
+        }
+        true = np.array([trace[-1, 1], trace[-1, 2], trace[-1, 3]])
+        return Hold(measured=np.array([ox, oy, oth]), true=true, extras=extras, trace=trace)
+
+    # -- after the hot loop ----------------------------------------------------------------
+    def _warning_count(self) -> int:
+        return sum(int(self.data.warning[w].number) for w in self._badwarn)
+
+    def _check_warnings(self, t0: float, t1: float, what: str) -> None:
+        names = [w.name for w in self._badwarn if self.data.warning[w].number > 0]
+        if names:
+            raise PlantFailure(f"MuJoCo warning {', '.join(names)} during {what} between "
+                               f"t = {t0:.3f} s and t = {t1:.3f} s")
+
+    def _make_trace(self, t0: float, rows: int) -> np.ndarray:
+        q = self._qbuf[:rows]
+        v = self._vbuf[:rows]
+        dt_row = self.dt * self.trace_every
+        t = t0 + dt_row * np.arange(1, rows + 1)
+        t1 = self.data.time
+        if self._warning_count() > self._warn0:
+            # MuJoCo resets a diverged state silently; only its warning counters tell
+            self._warn0 = self._warning_count()
+            self._check_warnings(t0, t1, "hold")
+        finite = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
+        if not finite.all():
+            k = int(np.argmin(finite))
+            raise PlantFailure(f"non-finite simulator state at t = {t[k]:.3f} s")
+        w, x, y, z = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
+        lift = q[:, 2] - self._rest_z
+        tilt = np.arccos(np.clip(1.0 - 2.0 * (x * x + y * y), -1.0, 1.0))
+        bad = (lift > LIFT_LIMIT) | (tilt > TILT_LIMIT)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise PlantFailure(
+                f"robot left the floor at t = {t[k]:.3f} s (axle {1000 * lift[k]:.1f} mm above rest, "
+                f"tilt {tilt[k]:.3f} rad; limits {1000 * LIFT_LIMIT:.0f} mm, {TILT_LIMIT} rad)"
+            )
+        yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        steps = np.diff(yaw, prepend=self._theta_true)
+        steps = (steps + np.pi) % (2.0 * np.pi) - np.pi
+        theta = self._theta_true + np.cumsum(steps)
+        out = np.empty((rows, len(self.trace_columns)))
+        out[:, 0] = t
+        out[:, 1] = q[:, 0]
+        out[:, 2] = q[:, 1]
+        out[:, 3] = theta
+        out[:, 4] = q[:, self._qr]
+        out[:, 5] = q[:, self._ql]
+        out[:, 6:8] = v
+        return out
+
+    def describe(self) -> dict:
+        return {
+            "plant": self.name,
+            "T": self.T,
+            "timestep": self.dt,
+            "ticks_per_sample": self.n,
+            "trace": f"true motion every {self.trace_every} physics tick(s) "
+                     f"({1000 * self.dt * self.trace_every:g} ms)",
+            "model": self.params.as_dict(),
+            "inner_loop": self.loop.as_dict(),
+            "rest_height": self._rest_z,
+            "controller_sees": "odometry from quantised encoder counts",
+        }
