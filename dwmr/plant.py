@@ -11,7 +11,9 @@ from typing import Protocol
 
 import numpy as np
 
-from dwmr.kinematics import step_exact
+from dwmr.kinematics import step_euler, step_exact
+
+MODELS = {"exact": step_exact, "euler": step_euler}
 
 
 class PlantFailure(RuntimeError):
@@ -53,15 +55,19 @@ class Plant(Protocol):
 
 
 class KinematicPlant:
-    """The ideal robot: the exact discrete model (eq. 5), measured without error."""
+    """The ideal robot, measured without error: the exact discrete model (eq. 5), or the
+    forward-Euler model (`model="euler"`, only to check Euler-based designs on their own model)."""
 
     name = "kinematic"
     trace_columns: tuple[str, ...] = ()
 
-    def __init__(self, T: float):
+    def __init__(self, T: float, model: str = "exact"):
         if not T > 0:
             raise ValueError(f"T must be > 0 s, got {T}")
-        self.T = float(T)
+        if model not in MODELS:
+            raise ValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
+        self.T, self.model = float(T), model
+        self._step = MODELS[model]
         self._pose = np.zeros(3)
 
     def reset(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -69,9 +75,9 @@ class KinematicPlant:
         return self._pose.copy(), self._pose.copy()
 
     def hold(self, u1: float, u2: float) -> Hold:
-        self._pose = step_exact(self._pose, np.array([u1, u2]), self.T)
+        self._pose = self._step(self._pose, np.array([u1, u2]), self.T)
         extras = {"u1_meas": float(u1), "u2_meas": float(u2)}
         return Hold(measured=self._pose.copy(), true=self._pose.copy(), extras=extras)
 
     def describe(self) -> dict:
-        return {"plant": self.name}
+        return {"plant": self.name, "model": self.model}

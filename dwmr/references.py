@@ -57,15 +57,16 @@ class Reference:
         return x1 * s - x2 * c, x1 * c + x2 * s, self.xi1
 
     @classmethod
-    def from_inputs(cls, name: str, T: float, inputs: np.ndarray, start: np.ndarray, geometry: dict) -> "Reference":
-        """Integrate the exact model from `start`, then append PREVIEW samples at rest."""
+    def from_inputs(cls, name: str, T: float, inputs: np.ndarray, start: np.ndarray, geometry: dict,
+                    step=step_exact) -> "Reference":
+        """Integrate the exact model (or `step`) from `start`, then append PREVIEW samples at rest."""
         if np.any(np.asarray(inputs)[0] != 0):
             raise ValueError(f"reference {name!r} must start at rest: inputs[0] = (0, 0), got {inputs[0]}")
         inputs = np.concatenate([np.asarray(inputs, dtype=float), np.zeros((PREVIEW, 2))])
         poses = np.empty((len(inputs) + 1, 3))
         poses[0] = start
         for k, u in enumerate(inputs):
-            poses[k + 1] = step_exact(poses[k], u, T)
+            poses[k + 1] = step(poses[k], u, T)
         return cls(name=name, T=float(T), inputs=inputs, poses=poses, geometry=geometry)
 
 
