@@ -36,10 +36,10 @@ class InnerLoopParams:
     motor: the constants the feed-forward assumes (nominal).
     """
 
-    kp: float = 1.5  # V per rad/s of wheel-speed error
-    ki: float = 30.0  # V per rad of integrated error (V / (rad/s) / s)
+    kp: float = 16.0  # V per rad/s of wheel-speed error
+    ki: float = 200.0  # V per rad of integrated error (V / (rad/s) / s)
     kd: float = 0.0  # V per rad/s^2; see module docstring (differentiates a quantised estimate)
-    speed_window: int = 10  # ticks (ms at 1 kHz) of the count-difference speed estimate
+    speed_window: int = 5  # ticks (ms at 1 kHz) of the count-difference speed estimate
     counts_per_rev: int = 1000  # encoder counts per motor revolution
     friction_compensation: bool = True
     wheel_radius: float = 0.065  # m, nominal (paper)
