@@ -52,6 +52,7 @@ def run(
             row.update(zip(POSE, measured))
             row.update(action.columns)
             row.update(zip(("x1_d", "x2_d", "theta0_d"), ref))
+            row.update(zip(("u1_d", "u2_d"), reference.inputs[k]))
             row.update({"u1": action.u1, "u2": action.u2})
             row.update(zip(("e1", "e2", "e3"), measured - ref))
             row.update(zip(("x1_true", "x2_true", "theta0_true"), true))

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dwmr.evaluation import performance
 from dwmr.runlog import RunLog
 
 ERRORS = ("e1", "e2", "e3")
@@ -39,17 +40,13 @@ def compute_metrics(log: RunLog) -> dict:
         "poles": cfg.get("poles"),
         "gains": cfg.get("gains"),
         "law_counts": {"w": int(np.sum(laws == "w")), "w_tilde": int(np.sum(laws == "w_tilde"))},
-        "switches": int(np.sum(laws[1:] != laws[:-1])) if n > 1 else 0,
+        "switches": 0,
         "max_abs_error": {e: float(np.max(np.abs(s[e]))) if n else None for e in ERRORS},
         "rms_error": {e: float(np.sqrt(np.mean(s[e] ** 2))) if n else None for e in ERRORS},
         "failure": log.failure,
         "wall_s": log.metrics.get("wall_s"),
     }
-    if n:
-        dx = s["x1_true"] - s["x1_d"]
-        dy = s["x2_true"] - s["x2_d"]
-        m["max_position_error_true"] = float(np.max(np.hypot(dx, dy)))
-        m["max_heading_error_true"] = float(np.max(np.abs(s["theta0_true"] - s["theta0_d"])))
+    m.update(performance(log))
     if m["wall_s"]:
         m["realtime_factor"] = m["duration_s"] / m["wall_s"]
     m["versions"] = {pkg: _version(pkg) for pkg in ("dwmr", "numpy", "mujoco", "dm_control", "rerun-sdk")}
