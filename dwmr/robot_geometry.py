@@ -67,7 +67,8 @@ def snapshot_poses(log, period: float = SNAPSHOT_PERIOD) -> np.ndarray:
     t, x1, x2, th = true_motion(log)
     if len(t) == 0:
         return np.zeros((0, 4))
-    times = np.arange(t[0], t[-1] + 1e-9, period)
+    # multiples of the period from the run's start (a trace's first row is one physics step in)
+    times = np.arange(0.0, t[-1] + 1e-9, period)
     return np.column_stack(
         [times, np.interp(times, t, x1), np.interp(times, t, x2), np.interp(times, t, th)]
     )
