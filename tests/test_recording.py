@@ -9,6 +9,7 @@ import pytest
 import rerun as rr
 
 from dwmr.recording import SIGNALS, write_rrd
+from rrdtools import seconds, static, temporal
 
 SIGNAL_COLUMNS = [col for col, _, _ in SIGNALS]
 
@@ -20,26 +21,6 @@ def strict_rerun():
     rr.set_strict_mode(True)
     yield
     rr.set_strict_mode(before)
-
-
-def _temporal(path, entity: str, component: str) -> pa.Table:
-    """All temporal rows of `component` at `entity`, over every chunk, sorted by sample."""
-    stream = rr.chunk.RrdReader(path).stream().filter(content=entity, components=component, is_static=False)
-    batches = [chunk.to_record_batch() for chunk in stream]
-    assert batches, f"no temporal {component} at {entity}"
-    table = pa.Table.from_batches(batches).select(["sample", "sim_time", component])
-    return table.sort_by([("sample", "ascending"), ("sim_time", "ascending")])
-
-
-def _static(path, entity: str, component: str) -> list:
-    stream = rr.chunk.RrdReader(path).stream().filter(content=entity, components=component, is_static=True)
-    values = [v for chunk in stream for v in chunk.to_record_batch().column(component).to_pylist()]
-    assert values, f"no static {component} at {entity}"
-    return values
-
-
-def _seconds(col: pa.ChunkedArray) -> np.ndarray:
-    return col.cast(pa.int64()).to_numpy() / 1e9
 
 
 @pytest.fixture
@@ -69,23 +50,23 @@ def test_fresh_recording_id_per_call(tmp_path, synthetic_log):
 @pytest.mark.parametrize("column", SIGNAL_COLUMNS)
 def test_signal_one_value_per_sample_equal_to_runlog(rrd, synthetic_log, column):
     s = synthetic_log.signals
-    table = _temporal(rrd, f"/signals/{column}", "Scalars:scalars")
+    table = temporal(rrd, f"/signals/{column}", "Scalars:scalars")
     assert table.num_rows == synthetic_log.samples
     np.testing.assert_array_equal(table.column("sample").to_numpy(), s["k"])
-    np.testing.assert_allclose(_seconds(table.column("sim_time")), s["t"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(seconds(table.column("sim_time")), s["t"], rtol=0, atol=1e-9)
     values = table.column("Scalars:scalars").to_pylist()
     assert all(len(v) == 1 for v in values)
     np.testing.assert_array_equal(np.array([v[0] for v in values]), np.asarray(s[column], dtype=np.float64))
 
 
 def test_series_are_named(rrd):
-    names = _static(rrd, "/signals/e3", "SeriesLines:names")
+    names = static(rrd, "/signals/e3", "SeriesLines:names")
     assert names == [["e3 = theta0 - theta0d [rad]"]]
 
 
 def test_law_state_timeline(rrd, synthetic_log):
     s = synthetic_log.signals
-    table = _temporal(rrd, "/law", "StateChange:state")
+    table = temporal(rrd, "/law", "StateChange:state")
     k_change = table.column("sample").to_numpy()
     states = [v[0] for v in table.column("StateChange:state").to_pylist()]
     assert k_change[0] == 0
@@ -93,45 +74,45 @@ def test_law_state_timeline(rrd, synthetic_log):
     # Holding each state until the next change reproduces the law column sample by sample.
     held = np.array(states)[np.searchsorted(k_change, s["k"], side="right") - 1]
     np.testing.assert_array_equal(held, s["law"])
-    config = _static(rrd, "/law", "StateConfiguration:values")
+    config = static(rrd, "/law", "StateConfiguration:values")
     assert config == [["w", "w_tilde"]]
 
 
 def test_events_text_log(rrd, synthetic_log):
-    table = _temporal(rrd, "/events", "TextLog:text")
+    table = temporal(rrd, "/events", "TextLog:text")
     texts = [v[0] for v in table.column("TextLog:text").to_pylist()]
     assert len(texts) == len(synthetic_log.events)
     kinds = {e.kind for e in synthetic_log.events}
     assert {"commutation", "saturation"} <= kinds
     for ev in synthetic_log.events:
         assert any(f"[{ev.kind}] k={ev.k}" in t and ev.message in t for t in texts)
-    levels = _temporal(rrd, "/events", "TextLog:level").column("TextLog:level").to_pylist()
+    levels = temporal(rrd, "/events", "TextLog:level").column("TextLog:level").to_pylist()
     assert ["WARN"] in levels and ["INFO"] in levels
 
 
 def test_paths_and_robot(rrd, synthetic_log):
     s = synthetic_log.signals
     for entity, xs, ys in (("/floor/reference", "x1_d", "x2_d"), ("/floor/odometry", "x1", "x2")):
-        strips = _static(rrd, entity, "LineStrips3D:strips")
+        strips = static(rrd, entity, "LineStrips3D:strips")
         assert len(strips) == 1 and len(strips[0]) == 1
         pts = np.array(strips[0][0])
         np.testing.assert_allclose(pts[:, 0], s[xs], atol=1e-6)  # stored as float32
         np.testing.assert_allclose(pts[:, 1], s[ys], atol=1e-6)
-    true = np.array(_static(rrd, "/floor/true", "LineStrips3D:strips")[0][0])
+    true = np.array(static(rrd, "/floor/true", "LineStrips3D:strips")[0][0])
     assert len(true) > synthetic_log.samples  # from the 1 kHz trace
-    robot = _temporal(rrd, "/floor/robot", "Transform3D:translation")
+    robot = temporal(rrd, "/floor/robot", "Transform3D:translation")
     assert robot.num_rows == len(synthetic_log.trace)
-    half_sizes = _static(rrd, "/floor/robot/body", "Boxes3D:half_sizes")[0]
+    half_sizes = static(rrd, "/floor/robot/body", "Boxes3D:half_sizes")[0]
     np.testing.assert_allclose(half_sizes, [[0.21, 0.16, 0.13]], rtol=1e-6)
-    radii = _static(rrd, "/floor/robot/wheels", "Cylinders3D:radii")[0]
+    radii = static(rrd, "/floor/robot/wheels", "Cylinders3D:radii")[0]
     np.testing.assert_allclose(radii, [0.065, 0.065], rtol=1e-6)
 
 
 def test_config_document(rrd, synthetic_log):
-    text = _static(rrd, "/config", "TextDocument:text")[0][0]
+    text = static(rrd, "/config", "TextDocument:text")[0][0]
     assert synthetic_log.config["path"] in text
     assert "eps" in text and "max_abs_e1" in text
-    assert _static(rrd, "/config", "TextDocument:media_type") == [["text/markdown"]]
+    assert static(rrd, "/config", "TextDocument:media_type") == [["text/markdown"]]
 
 
 def test_kinematic_plant_logs_what_is_there(tmp_path, kinematic_log):
@@ -140,7 +121,7 @@ def test_kinematic_plant_logs_what_is_there(tmp_path, kinematic_log):
     entities = {chunk.entity_path for chunk in rr.chunk.RrdReader(path).stream()}
     assert "/signals/w1" in entities and "/signals/e3" in entities
     assert "/signals/v_r" not in entities and "/signals/v_l" not in entities
-    robot = _temporal(path, "/floor/robot", "Transform3D:translation")
+    robot = temporal(path, "/floor/robot", "Transform3D:translation")
     assert robot.num_rows == kinematic_log.samples  # from the samples: no trace
     xyz = np.array(robot.column("Transform3D:translation").to_pylist()).reshape(-1, 3)
     np.testing.assert_allclose(xyz[:, 0], kinematic_log.signals["x1_true"], atol=1e-6)

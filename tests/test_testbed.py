@@ -1,0 +1,77 @@
+"""The paper's experiment (Section 5.2) end to end on the MuJoCo prototype: dwmr run paper."""
+import csv
+import json
+
+import numpy as np
+import pytest
+import rerun as rr
+
+from dwmr.recording import SIGNALS
+from dwmr.spec import RunSpec, execute
+from rrdtools import seconds, temporal
+
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper") / "run"
+    before = rr.strict_mode()
+    rr.set_strict_mode(True)
+    try:
+        metrics = execute(RunSpec(), out)  # the defaults are the paper's experiment on MuJoCo
+    finally:
+        rr.set_strict_mode(before)
+    with open(out / "signals.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    return out, metrics, rows
+
+
+def test_paper_run_meets_the_targets(paper_run):
+    out, m, rows = paper_run
+    assert m["plant"] == "mujoco" and m["failure"] is None and m["samples"] == 141
+    # Targets of the testbed issue: the true position within 1 cm of the reference at every sample
+    # and |e3| within 0.01 rad. On a perfect plant both are ~1e-14; what is left is the inner
+    # loop's lag at each change of setpoint and the contact's rolling radius, both mm-scale.
+    assert m["max_position_error_true"] <= 0.01
+    assert m["max_abs_error"]["e3"] <= 0.01
+    assert m["max_heading_error_true"] <= 0.01
+    law = np.array([r["law"] for r in rows])
+    t = np.array([float(r["t"]) for r in rows])
+    # eq. 21's pattern: w~ on the straight lines, w in the middle of the arc
+    assert set(law[t < 20]) == {"w_tilde"} and set(law[t >= 50]) == {"w_tilde"}
+    assert set(law[(t >= 30) & (t < 40)]) == {"w"}
+    assert m["versions"]["mujoco"] and m["versions"]["rerun-sdk"].startswith("0.41")
+    assert m["realtime_factor"] > 1
+
+
+def test_signals_hold_the_plant_columns(paper_run):
+    out, m, rows = paper_run
+    for col in ("v_r", "v_l", "omega_r", "omega_l", "sat", "x1_true", "u1_meas"):
+        assert col in rows[0]
+    v = np.array([[float(r["v_r"]), float(r["v_l"])] for r in rows])
+    assert np.all(np.abs(v) <= 12.0) and np.abs(v).max() > 0.1  # the motors were driven, within the battery
+    # odometry (x1) and truth differ on MuJoCo, but by millimetres
+    d = np.array([float(r["x1"]) - float(r["x1_true"]) for r in rows])
+    assert 0 < np.abs(d).max() < 0.005
+
+
+def test_recording_holds_every_signal_once_per_sample_equal_to_the_csv(paper_run):
+    out, m, rows = paper_run
+    k = np.array([int(r["k"]) for r in rows])
+    for column, _, _ in SIGNALS:
+        table = temporal(out / "run.rrd", f"signals/{column}", "Scalars:scalars")
+        np.testing.assert_array_equal(table.column("sample").to_numpy(), k)
+        np.testing.assert_allclose(seconds(table.column("sim_time")), [float(r["t"]) for r in rows], atol=1e-9)
+        values = np.array([v[0] for v in table.column("Scalars:scalars").to_pylist()])
+        np.testing.assert_array_equal(values, [float(r[column]) for r in rows])
+
+
+def test_figures_are_written(paper_run):
+    out, _, _ = paper_run
+    for name in ("fig5_path", "fig6_commutation", "fig7_inputs", "fig8_voltages", "fig9_errors"):
+        png = out / f"{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+def test_metrics_json_round_trips(paper_run):
+    out, m, _ = paper_run
+    assert json.loads((out / "metrics.json").read_text())["max_abs_error"] == m["max_abs_error"]
