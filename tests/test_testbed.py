@@ -75,3 +75,15 @@ def test_figures_are_written(paper_run):
 def test_metrics_json_round_trips(paper_run):
     out, m, _ = paper_run
     assert json.loads((out / "metrics.json").read_text())["max_abs_error"] == m["max_abs_error"]
+
+
+def test_the_experiment_script_is_the_default_run():
+    """experiments/paper.py spells out Section 5.2; it must be exactly what `dwmr run paper` runs."""
+    import importlib.util
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "experiments" / "paper.py"
+    spec = importlib.util.spec_from_file_location("paper_experiment", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.SECTION_5_2 == RunSpec()
