@@ -7,14 +7,18 @@ floats for speed, and tests/test_inner_loop.py checks that the two agree tick by
 Encoder: `counts_per_rev` counts per motor revolution (on the motor shaft, before the gear, as on
 the prototype), counted as floor(motor angle * counts_per_rev / 2 pi). Wheel speed: count
 difference over a window of `speed_window` ticks, divided by the window's duration; with 1000
-counts/rev and a 30:1 gear, one count is 2.09e-4 rad of wheel, so a 10 ms window resolves
-0.021 rad/s (1.4 % of the 1.54 rad/s of 0.1 m/s).
+counts/rev and a 30:1 gear, one count is 2.09e-4 rad of wheel, so the 5 ms window resolves
+0.042 rad/s (2.7 % of the 1.54 rad/s of 0.1 m/s) with ~3 ms of delay; means over longer spans
+are exact to one count.
 
 PID (per wheel, on wheel speed, rad/s in, volts out):
     V = FF(w*) + kp e + I - kd (w_hat - w_hat_prev) / dt,   e = w* - w_hat
     FF(w*) = N Ke w* + R/(N Kt) (tau_c sign(w*) + b w*)    (back-EMF + friction compensation)
-    I += ki dt e, unless V is saturated and e pushes further into saturation (anti-windup by
-    conditional integration); V is clipped to +-v_max (the battery voltage).
+    I += ki dt e only while |e| < integral_band (integral separation: the feed-forward carries
+    setpoint steps, the integrator only trims what the feed-forward gets wrong, so it does not
+    wind up during a step and repay it as overshoot), and not while V is saturated and e pushes
+    further into saturation (anti-windup by conditional integration); V is clipped to +-v_max
+    (the battery voltage).
 The derivative acts on the measurement (no kick on setpoint steps).
 """
 from __future__ import annotations
@@ -41,6 +45,7 @@ class InnerLoopParams:
     kd: float = 0.0  # V per rad/s^2; see module docstring (differentiates a quantised estimate)
     speed_window: int = 5  # ticks (ms at 1 kHz) of the count-difference speed estimate
     counts_per_rev: int = 1000  # encoder counts per motor revolution
+    integral_band: float = 0.2  # rad/s; integrate only while |error| < band (inf: always)
     friction_compensation: bool = True
     wheel_radius: float = 0.065  # m, nominal (paper)
     half_axle: float = 0.144  # m, l = 0.288 / 2 (paper)
@@ -50,6 +55,8 @@ class InnerLoopParams:
         _non_negative("kp", self.kp, "V s/rad")
         _non_negative("ki", self.ki, "V/rad")
         _non_negative("kd", self.kd, "V s^2/rad")
+        if not self.integral_band > 0:
+            raise ValueError(f"integral_band must be > 0 rad/s (inf: always integrate), got {self.integral_band}")
         if not (isinstance(self.speed_window, int) and 1 <= self.speed_window <= 1000):
             raise ValueError(f"speed_window must be an integer in [1, 1000] ticks, got {self.speed_window}")
         if not (isinstance(self.counts_per_rev, int) and self.counts_per_rev >= 1):
@@ -115,7 +122,7 @@ class WheelPID:
         """Voltage for this tick and whether it is saturated."""
         p = self.p
         e = self.setpoint - w_hat
-        integral = self.integral + p.ki * self.dt * e
+        integral = self.integral + p.ki * self.dt * e if abs(e) < p.integral_band else self.integral
         v = self.ff + p.kp * e + integral - p.kd * (w_hat - self.prev_w) / self.dt
         self.prev_w = w_hat
         if v > self.v_max:

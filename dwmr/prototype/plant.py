@@ -170,6 +170,7 @@ class MujocoPlant:
         kp, kidt, kd_dt = lp.kp, lp.ki * dt, lp.kd / dt
         vmax = motor.v_max
         vmin = -vmax
+        band = lp.integral_band
         ks = 0.5 * lp.wheel_radius / self._cpw
         kth = 0.5 * lp.wheel_radius / (lp.half_axle * self._cpw)
         ring_r, ring_l, j = self._ring_r, self._ring_l, self._j
@@ -201,7 +202,7 @@ class MujocoPlant:
             # PID + feed-forward, conditional-integration anti-windup, saturation
             sat = False
             er = sp_r - wr
-            ir_new = ir + kidt * er
+            ir_new = ir + kidt * er if -band < er < band else ir
             vr = ff_r + kp * er + ir_new - kd_dt * (wr - pwr)
             pwr = wr
             if vr > vmax:
@@ -217,7 +218,7 @@ class MujocoPlant:
             else:
                 ir = ir_new
             el = sp_l - wl
-            il_new = il + kidt * el
+            il_new = il + kidt * el if -band < el < band else il
             vl = ff_l + kp * el + il_new - kd_dt * (wl - pwl)
             pwl = wl
             if vl > vmax:

@@ -1,0 +1,209 @@
+"""Motors, encoders, speed estimate, PID and odometry: alone and running on the physics."""
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from dwmr.kinematics import step_exact
+from dwmr.prototype.inner_loop import (
+    InnerLoopParams,
+    SpeedEstimator,
+    WheelPID,
+    encoder_counts,
+)
+from dwmr.prototype.model import load_scene
+from dwmr.prototype.motor import MotorParams, feedforward_voltage, steady_speed
+from dwmr.prototype.odometry import Odometry
+from dwmr.prototype.plant import MujocoPlant
+
+R_NOM = 0.065
+
+
+# -- motor --------------------------------------------------------------------------------------
+@pytest.mark.parametrize("V", [3.0, 6.0, -9.0])
+def test_steady_wheel_speed_matches_dc_motor(V):
+    """Both wheels at constant V on the floor: at steady speed the only loads are the gearbox
+    losses (no rolling resistance in MuJoCo's condim-3 contact, frictionless castors), so
+    w = (N Kt/R V - tau_c) / (N^2 Kt Ke/R + b). Measured agreement is ~2e-7; frictionloss is a
+    soft constraint that holds exactly its bound while sliding, so 1e-5 can only fail on a
+    modelling error (e.g. 1 % in any constant)."""
+    m = load_scene()
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
+    d.ctrl[:] = V
+    ws = []
+    for k in range(3500):  # mechanical time constant ~0.2 s: 3 s is 15 of them
+        mujoco.mj_step(m, d)
+        if k >= 3000:
+            ws.append(d.joint("left_wheel").qvel[0])
+    expected = steady_speed(V, MotorParams())
+    assert np.mean(ws) == pytest.approx(expected, rel=1e-5)
+
+
+def test_feedforward_inverts_steady_speed():
+    mot = MotorParams()
+    for w in (-12.0, -0.3, 0.01, 1.5, 12.0):
+        assert steady_speed(feedforward_voltage(w, mot), mot) == pytest.approx(w, rel=1e-12)
+    assert feedforward_voltage(0.0, mot) == 0.0
+    # the motor can do the reference paths with headroom: 0.5 m/s and 1 rad/s
+    w_max = (0.5 + 0.144 * 1.0) / R_NOM
+    assert feedforward_voltage(w_max, mot) < 0.6 * mot.v_max
+
+
+# -- encoder and speed estimate -----------------------------------------------------------------
+def test_encoder_quantisation():
+    cpr = 1000
+    step = 2 * math.pi / cpr
+    assert encoder_counts(0.0, cpr) == 0
+    assert encoder_counts(0.999 * step, cpr) == 0
+    assert encoder_counts(1.001 * step, cpr) == 1
+    assert encoder_counts(-0.001 * step, cpr) == -1  # floor, not truncation towards 0
+    assert encoder_counts(30 * 2 * math.pi + 0.5 * step, cpr) == 30 * cpr  # a wheel turn at 30:1
+
+
+def test_speed_estimate_from_counts():
+    lp = InnerLoopParams()
+    cpw = lp.counts_per_wheel_rad
+    est = SpeedEstimator(lp.speed_window, cpw, 0.001)
+    w_true = 1.5385  # 0.1 m/s
+    vals = [est.update(encoder_counts(30 * w_true * 0.001 * k, 1000)) for k in range(200)]
+    # after the window fills, within one count per window of the true speed
+    res = 1.0 / (cpw * lp.speed_window * 0.001)
+    assert np.max(np.abs(np.array(vals[10:]) - w_true)) <= res
+    assert res < 0.05  # 0.042 rad/s with 1000 counts/rev, 30:1, 5 ms
+
+
+# -- PID alone ---------------------------------------------------------------------------------
+def test_pid_saturates_and_does_not_wind_up():
+    lp = InnerLoopParams(integral_band=math.inf)  # test the saturation rule on its own
+    pid = WheelPID(lp, 0.001)
+    pid.set_setpoint(10.0)
+    for _ in range(1000):  # wheel stuck at 0: error 10 rad/s for 1 s
+        v, sat = pid.update(0.0)
+        assert v == 12.0 and sat
+    # conditional integration: the integrator did not grow while saturated
+    assert pid.integral == 0.0
+    v, sat = pid.update(10.0)  # at the setpoint: back to the feed-forward at once
+    assert not sat and v == pytest.approx(feedforward_voltage(10.0, lp.motor), abs=1e-12)
+
+
+def test_pid_integrates_only_inside_the_band():
+    lp = InnerLoopParams()
+    pid = WheelPID(lp, 0.001)
+    pid.set_setpoint(1.0)
+    pid.update(1.0 - 2 * lp.integral_band)  # large error: no integration
+    assert pid.integral == 0.0
+    pid.update(1.0 - 0.5 * lp.integral_band)
+    assert pid.integral == pytest.approx(lp.ki * 0.001 * 0.5 * lp.integral_band)
+
+
+# -- odometry alone -----------------------------------------------------------------------------
+def test_odometry_constant_arc_is_exact():
+    """Increments of a constant arc composed by eq. 5 give the exact arc of the total."""
+    lp = InnerLoopParams()
+    cpw = lp.counts_per_wheel_rad
+    odo = Odometry(lp.wheel_radius, lp.half_axle, cpw)
+    odo.reset(0.2, -0.1, 0.4)
+    dr, dl = 9, 3
+    n = 2000
+    for _ in range(n):
+        odo.update(dr, dl)
+    u1 = lp.wheel_radius * (dr + dl) / (2 * cpw)  # per unit "time" of one increment
+    u2 = lp.wheel_radius * (dr - dl) / (2 * lp.half_axle * cpw)
+    exact = step_exact(np.array([0.2, -0.1, 0.4]), np.array([u1, u2]), float(n))
+    np.testing.assert_allclose(odo.pose, exact, atol=1e-12)
+
+
+# -- the inlined loop equals the reference classes -----------------------------------------------
+def test_plant_loop_replays_through_reference_classes():
+    """Encoder counts rebuilt from the 1 kHz trace, fed to SpeedEstimator/WheelPID/Odometry,
+    reproduce the plant's voltages and odometry: the inlined arithmetic is the documented one."""
+    lp = InnerLoopParams()
+    plant = MujocoPlant(0.2, loop=lp)
+    plant.reset(np.zeros(3))
+    cmds = [(0.2, 0.0), (0.3, 0.8), (0.1, -0.5), (0.0, 0.0)]
+    holds = [plant.hold(*c) for c in cmds]
+    cpw, dt = lp.counts_per_wheel_rad, 0.001
+    est_r, est_l = SpeedEstimator(lp.speed_window, cpw, dt), SpeedEstimator(lp.speed_window, cpw, dt)
+    pid_r, pid_l = WheelPID(lp, dt), WheelPID(lp, dt)
+    odo = Odometry(lp.wheel_radius, lp.half_axle, cpw)
+    pr = pl = 0
+    phi_r, phi_l = 0.0, 0.0  # state at the start of each tick
+    for (u1, u2), h in zip(cmds, holds):
+        sr, sl = lp.setpoints(u1, u2)
+        pid_r.set_setpoint(sr)
+        pid_l.set_setpoint(sl)
+        for row in h.trace:
+            cr, cl = encoder_counts(30 * phi_r, 1000), encoder_counts(30 * phi_l, 1000)
+            vr, _ = pid_r.update(est_r.update(cr))
+            vl, _ = pid_l.update(est_l.update(cl))
+            odo.update(cr - pr, cl - pl)
+            pr, pl = cr, cl
+            assert (vr, vl) == pytest.approx((row[6], row[7]), abs=1e-9)
+            phi_r, phi_l = row[4], row[5]
+        cr, cl = encoder_counts(30 * phi_r, 1000), encoder_counts(30 * phi_l, 1000)
+        odo.update(cr - pr, cl - pl)
+        pr, pl = cr, cl
+        np.testing.assert_allclose(odo.pose, h.measured, atol=1e-12)
+
+
+# -- the inner loop on the physics ---------------------------------------------------------------
+def _wheel_speed(trace: np.ndarray, col: int) -> tuple[np.ndarray, np.ndarray]:
+    """True wheel speed from the 1 kHz trace, averaged over 5 ms (removes the count dither of the
+    voltage, which is not the loop's response)."""
+    t = trace[:, 0]
+    w = np.gradient(trace[:, col], t)
+    return t, np.convolve(w, np.ones(5) / 5, mode="same")
+
+
+@pytest.mark.parametrize("u_from, u_to", [(0.0, 0.03), (0.0, 0.2), (0.1, 0.15), (0.3, 0.1)])
+def test_wheel_speed_step_settles_in_100ms(u_from, u_to):
+    """A step of the wheel-speed setpoint settles within 2 % of the new setpoint in 100 ms, and
+    the steady error (true speed averaged over 200-400 ms after the step) is below 0.5 %."""
+    plant = MujocoPlant(0.5)
+    plant.reset(np.zeros(3))
+    if u_from:
+        plant.hold(u_from, 0.0)
+    h = plant.hold(u_to, 0.0)
+    t, w = _wheel_speed(h.trace, 4)
+    t = t - t[0] + 0.001
+    sp = u_to / R_NOM
+    outside = np.abs(w[:-3] - sp) > 0.02 * sp  # the last 2 rows of the 5-ms mean are one-sided
+    settle = t[np.nonzero(outside)[0][-1]] if outside.any() else 0.0
+    assert settle <= 0.100, f"settled after {1000 * settle:.0f} ms"
+    steady = np.mean(w[(t > 0.2) & (t < 0.4)])
+    assert abs(steady - sp) / sp < 0.005
+    # both wheels alike on a straight step
+    _, w_l = _wheel_speed(h.trace, 5)
+    assert np.max(np.abs(w_l - w)) < 0.02 * sp
+
+
+def test_saturation_is_respected_and_reported():
+    """From rest to 0.5 m/s (7.7 rad/s): the P term asks for ~120 V, the battery gives 12."""
+    plant = MujocoPlant(0.5)
+    plant.reset(np.zeros(3))
+    h = plant.hold(0.5, 0.0)
+    v = h.trace[:, 6:8]
+    assert np.max(np.abs(v)) == 12.0
+    sat_rows = np.mean(np.any(np.abs(v) == 12.0, axis=1))
+    assert h.extras["sat"] == pytest.approx(sat_rows, abs=1e-12)
+    assert 0.01 < h.extras["sat"] < 0.5
+    # anti-windup: leaving saturation does not overshoot by more than a few percent
+    t, w = _wheel_speed(h.trace, 4)
+    assert np.max(w) < 1.05 * 0.5 / R_NOM
+    # and the next sample at the same speed is not saturated
+    assert plant.hold(0.5, 0.0).extras["sat"] == 0.0
+
+
+def test_bad_loop_parameters_are_rejected():
+    with pytest.raises(ValueError, match="speed_window"):
+        InnerLoopParams(speed_window=0)
+    with pytest.raises(ValueError, match="counts_per_rev"):
+        InnerLoopParams(counts_per_rev=0)
+    with pytest.raises(ValueError, match="kp"):
+        InnerLoopParams(kp=-1.0)
+    with pytest.raises(ValueError, match="wheel_radius"):
+        InnerLoopParams(wheel_radius=0.0)
