@@ -1,0 +1,163 @@
+"""The MuJoCo plant behind the Plant interface: driving, odometry, rest, variations, failures."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from dwmr.plant import Hold
+from dwmr.prototype.model import ModelParams
+from dwmr.prototype.plant import MujocoPlant, PlantFailure
+
+EXTRAS = {"v_r", "v_l", "omega_r", "omega_l", "u1_meas", "u2_meas", "sat"}
+
+
+def _run(plant: MujocoPlant, u1: float, u2: float, seconds: float) -> list[Hold]:
+    return [plant.hold(u1, u2) for _ in range(round(seconds / plant.T))]
+
+
+def test_interface():
+    plant = MujocoPlant(0.5)
+    assert plant.name == "mujoco" and plant.T == 0.5
+    assert plant.trace_columns == ("t", "x1", "x2", "theta0", "phi_r", "phi_l", "v_r", "v_l")
+    pose = np.array([0.4, -0.3, 2.0])
+    measured, true = plant.reset(pose)
+    np.testing.assert_array_equal(measured, pose)
+    np.testing.assert_array_equal(true, pose)
+    h1 = plant.hold(0.2, 0.3)
+    h2 = plant.hold(0.2, 0.3)
+    assert set(h1.extras) == EXTRAS
+    assert all(type(v) is float for v in h1.extras.values())
+    assert h1.trace.shape == (500, 8)
+    # trace at the physics rate, t from the start of the run, continuous across holds
+    np.testing.assert_allclose(np.diff(np.concatenate([h1.trace[:, 0], h2.trace[:, 0]])), 0.001, atol=1e-12)
+    assert h1.trace[0, 0] == pytest.approx(0.001) and h2.trace[-1, 0] == pytest.approx(1.0)
+    np.testing.assert_array_equal(h2.trace[-1, 1:4], h2.true)
+    json.dumps(plant.describe())
+    assert plant.describe()["plant"] == "mujoco"
+
+
+def test_reset_places_the_axle_centre_at_the_pose():
+    plant = MujocoPlant(0.1)
+    pose = np.array([-1.0, 2.5, -2.8])
+    plant.reset(pose)
+    h = plant.hold(0.0, 0.0)
+    np.testing.assert_allclose(h.true, pose, atol=1e-6)  # held still: see the rest test
+    # the free joint's origin is the axle centre: midway between the wheel joint anchors
+    d = plant.data
+    mid = 0.5 * (d.joint("left_wheel").xanchor + d.joint("right_wheel").xanchor)
+    np.testing.assert_allclose(mid[:2], h.true[:2], atol=1e-9)
+
+
+def test_straight_metre_keeps_its_heading():
+    """1 m at 0.1 m/s: heading drift below 1 mrad. Started at a heading of 0.7 rad so that
+    nothing is aligned with the world axes."""
+    plant = MujocoPlant(0.5)
+    start = np.array([0.0, 0.0, 0.7])
+    plant.reset(start)
+    holds = _run(plant, 0.1, 0.0, 10.0)
+    drift = abs(holds[-1].true[2] - 0.7)
+    assert drift < 1e-3
+    dist = np.linalg.norm(holds[-1].true[:2])
+    # distance: 1 m minus the start-up lag (~0.5 mm) and the rolling-radius loss of contact
+    # penetration (r_eff = r - ~0.04 mm, 0.07 %): well within 0.5 %
+    assert dist == pytest.approx(1.0, rel=5e-3)
+    odo_err = max(np.linalg.norm(h.measured[:2] - h.true[:2]) for h in holds)
+    assert odo_err < 0.005
+
+
+def test_arc_yaw_rate_and_odometry():
+    """0.2 m/s on a 0.5 rad/s arc for 10 s: body yaw rate within 1 % of the command (after the
+    first sample's start-up), odometry within 5 mm of the truth over the run."""
+    plant = MujocoPlant(0.5)
+    plant.reset(np.array([0.3, -0.2, 1.0]))
+    holds = _run(plant, 0.2, 0.5, 10.0)
+    tr = np.vstack([h.trace for h in holds])
+    sel = tr[:, 0] > 1.0
+    rate = np.polyfit(tr[sel, 0], tr[sel, 3], 1)[0]
+    assert rate == pytest.approx(0.5, rel=0.01)
+    # radius of the true path: u1 / u2 = 0.4 m
+    speed = np.polyfit(tr[sel, 0], np.cumsum(np.r_[0, np.hypot(np.diff(tr[sel, 1]), np.diff(tr[sel, 2]))]), 1)[0]
+    assert speed / rate == pytest.approx(0.4, rel=0.01)
+    errs = [np.linalg.norm(h.measured[:2] - h.true[:2]) for h in holds]
+    assert max(errs) < 0.005
+    assert abs(holds[-1].measured[2] - holds[-1].true[2]) < 0.01
+    # what the encoders say the robot did, per sample
+    assert holds[-1].extras["u1_meas"] == pytest.approx(0.2, rel=1e-3)
+    assert holds[-1].extras["u2_meas"] == pytest.approx(0.5, rel=1e-3)
+
+
+def test_slip_is_only_contact_penetration():
+    """Body speed against r * wheel speed (true values from the trace): the remaining ~0.07 %
+    is the rolling radius lost to contact penetration (r - delta/2, delta ~0.09 mm), not sliding.
+    Below 0.2 % on a straight line and on an arc."""
+    for u2 in (0.0, 0.8):
+        plant = MujocoPlant(0.5)
+        plant.reset(np.zeros(3))
+        holds = _run(plant, 0.3, u2, 3.0)
+        tr = np.vstack([h.trace for h in holds[2:]])
+        t = tr[:, 0]
+        v_body = np.polyfit(t, np.cumsum(np.r_[0, np.hypot(np.diff(tr[:, 1]), np.diff(tr[:, 2]))]), 1)[0]
+        w_mean = 0.5 * (np.polyfit(t, tr[:, 4], 1)[0] + np.polyfit(t, tr[:, 5], 1)[0])
+        slip = 1.0 - v_body / (0.065 * w_mean)
+        assert 0.0 <= slip < 2e-3
+
+
+def test_at_rest_it_stays():
+    """Zero command for 10 s: drift below 0.1 mm, odometry exactly still (no count changes)."""
+    plant = MujocoPlant(0.5)
+    pose = np.array([1.0, 2.0, 0.3])
+    plant.reset(pose)
+    holds = _run(plant, 0.0, 0.0, 10.0)
+    tr = np.vstack([h.trace for h in holds])
+    drift = np.max(np.hypot(tr[:, 1] - pose[0], tr[:, 2] - pose[1]))
+    assert drift < 1e-4
+    np.testing.assert_array_equal(holds[-1].measured, pose)
+    assert all(h.extras["sat"] == 0.0 for h in holds)
+
+
+def test_model_mismatch_shows_in_odometry():
+    """A simulated wheel 2 % larger than the controller's r: the robot travels 2 % further than
+    its odometry says (encoders count the same wheel turns)."""
+    plant = MujocoPlant(0.5, params=ModelParams(wheel_radius=0.065 * 1.02))
+    plant.reset(np.zeros(3))
+    h = _run(plant, 0.2, 0.0, 3.0)[-1]
+    ratio = h.true[0] / h.measured[0]
+    assert ratio == pytest.approx(1.02, abs=2e-3)
+
+
+def test_payload_is_carried():
+    plant = MujocoPlant(0.5, params=ModelParams(payload_mass=2.0))
+    assert plant.model.body_subtreemass[plant.model.body("chassis").id] == pytest.approx(10.2)
+    plant.reset(np.zeros(3))
+    h = _run(plant, 0.2, 0.5, 3.0)[-1]
+    assert h.extras["u2_meas"] == pytest.approx(0.5, rel=2e-3)
+    assert plant.describe()["model"]["payload_mass"] == 2.0
+
+
+def test_non_finite_state_raises_plant_failure():
+    plant = MujocoPlant(0.5)
+    plant.reset(np.zeros(3))
+    plant.hold(0.1, 0.0)
+    plant.data.qvel[0] = math.nan
+    with pytest.raises(PlantFailure, match=r"t = 0\.5"):
+        plant.hold(0.1, 0.0)
+
+
+def test_leaving_the_floor_raises_plant_failure():
+    plant = MujocoPlant(0.5)
+    plant.reset(np.zeros(3))
+    plant.hold(0.1, 0.0)
+    plant.data.qvel[2] = 1.0  # thrown upwards at 1 m/s: 5 cm up after ~60 ms
+    with pytest.raises(PlantFailure, match=r"left the floor at t = 0\.5\d\d s"):
+        plant.hold(0.1, 0.0)
+
+
+def test_bad_commands_and_poses_are_rejected():
+    plant = MujocoPlant(0.5)
+    with pytest.raises(ValueError, match="pose"):
+        plant.reset(np.array([0.0, math.nan, 0.0]))
+    with pytest.raises(ValueError, match="u1, u2"):
+        plant.hold(math.inf, 0.0)
