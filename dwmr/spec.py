@@ -16,7 +16,7 @@ from dwmr.rundir import check_writable, write_run_dir
 from dwmr.runlog import RunLog
 
 PLANTS = ("mujoco", "kinematic")
-CONTROLLERS = ("exact",)
+CONTROLLERS = ("exact", "euler", "dfl", "kanayama")  # the paper's design, then the baselines
 
 
 @dataclass(frozen=True)
@@ -64,9 +64,14 @@ def build(spec: RunSpec):
         from dwmr.prototype.plant import MujocoPlant  # MuJoCo is loaded only when asked for
 
         plant = MujocoPlant(spec.T, **spec.plant_options)
-    from dwmr.laws import CommutedController
+    if spec.controller == "exact":
+        from dwmr.laws import CommutedController
 
-    controller = CommutedController(spec.T, poles=spec.poles, eps=spec.eps)
+        controller = CommutedController(spec.T, poles=spec.poles, eps=spec.eps)
+    else:
+        from dwmr.baselines import BASELINES
+
+        controller = BASELINES[spec.controller](spec.T)
     return controller, plant, reference
 
 

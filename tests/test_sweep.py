@@ -1,0 +1,47 @@
+"""The sweep runner: parallel, atomic run directories, no recomputation, failures recorded."""
+import json
+
+from dwmr.spec import RunSpec
+from dwmr.sweep import run_id, sweep
+
+
+def specs():
+    return [RunSpec(path="circle", plant="kinematic", T=T) for T in (0.5, 1.0)] + [
+        RunSpec(path="paper", plant="kinematic", T=0.5, init_error=(0.0, 0.01, 0.0))]
+
+
+def test_sweep_runs_in_parallel_and_collects_one_row_per_spec(tmp_path):
+    rows = sweep(specs(), tmp_path, workers=2, progress=False)
+    assert [r["T"] for r in rows] == [0.5, 1.0, 0.5]
+    assert all(r["failure"] == "" for r in rows)
+    assert rows[0]["max_position_error_true"] < 1e-9 and rows[2]["max_position_error_true"] > 1e-3
+    for s in specs():
+        assert json.loads((tmp_path / run_id(s) / "metrics.json").read_text())["T"] == s.T
+
+
+def test_a_restarted_sweep_recomputes_only_what_did_not_finish(tmp_path):
+    first = specs()
+    sweep(first[:2], tmp_path, workers=1, progress=False)
+    done = tmp_path / run_id(first[0]) / "metrics.json"
+    stamp = done.stat().st_mtime_ns
+    # a run killed midway leaves only its hidden temporary folder behind
+    half = tmp_path / f".{run_id(first[2])}.abc123"
+    half.mkdir()
+    (half / "signals.csv").write_text("k\n0\n")
+    rows = sweep(first, tmp_path, workers=1, progress=False)
+    assert done.stat().st_mtime_ns == stamp  # not recomputed
+    assert not half.exists()
+    assert (tmp_path / run_id(first[2]) / "metrics.json").exists()
+    assert len(rows) == 3 and all(r["failure"] == "" for r in rows)
+
+
+def test_a_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path):
+    bad = RunSpec(path="paper", plant="kinematic", T=0.5, plant_options={"model": "teleport"})
+    rows = sweep([bad, specs()[0]], tmp_path, workers=1, progress=False)
+    assert rows[0]["failure"].startswith("ValueError: model must be one of")
+    assert rows[1]["failure"] == "" and rows[1]["samples"] > 0
+
+
+def test_run_ids_are_stable_and_distinct():
+    a, b = RunSpec(T=0.5), RunSpec(T=0.5, eps=0.06)
+    assert run_id(a) == run_id(RunSpec(T=0.5)) and run_id(a) != run_id(b)
