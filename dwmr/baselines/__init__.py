@@ -1,0 +1,25 @@
+"""Baseline controllers of the sampling-period study (issue 5), plug-ins of the same loop.
+
+- `euler`: a discrete-time linearizing law designed on the forward-Euler model (refs. Corradini
+  et al., Wargui et al. of the paper);
+- `dfl`: the continuous-time dynamic feedback linearization of Oriolo, De Luca, Vendittelli
+  (2002), emulated (sampled, held, integrator advanced by T);
+- `kanayama`: the continuous-time law of Kanayama et al. (1990), emulated.
+
+All are tuned to the same bandwidth: the paper's dominant e2 poles (0.95, 0.94) at T = 0.5 s
+mapped to continuous time, -0.1026 and -0.1238 rad/s (see `_common`). BASELINES maps each name
+to a factory f(T) -> Controller with these default gains.
+"""
+from __future__ import annotations
+
+from dwmr.baselines.dfl import DFLController
+from dwmr.baselines.euler import EulerController
+from dwmr.baselines.kanayama import KanayamaController
+
+BASELINES = {
+    "euler": lambda T: EulerController(T),
+    "dfl": lambda T: DFLController(T),
+    "kanayama": lambda T: KanayamaController(T),
+}
+
+__all__ = ["BASELINES", "DFLController", "EulerController", "KanayamaController"]

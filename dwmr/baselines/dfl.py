@@ -1,0 +1,98 @@
+"""Dynamic feedback linearization of the unicycle (Oriolo, De Luca, Vendittelli, IEEE TCST 10(6),
+2002), emulated digitally.
+
+Continuous-time design. With the flat output (x1, x2) and an integrator on the forward speed,
+u1 = xi, xi_dot = a, eq. 1 gives
+
+    (x1'', x2'') = [[cos th, -xi sin th], [sin th, xi cos th]] (a, omega)
+
+whose matrix has determinant xi: invertible for xi != 0. With the PD plus feed-forward
+
+    v = yd'' + kp (yd - y) + kd (yd' - y'),   y' = xi (cos th, sin th),
+
+the law a = v1 cos th + v2 sin th, omega = (v2 cos th - v1 sin th) / xi makes each position error
+obey e'' + kd e' + kp e = 0. Gains: roots at the paper's dominant e2 rates mapped to continuous
+time (s = ln z / T_paper, z = 0.95, 0.94, T_paper = 0.5 s): -0.1026 and -0.1238 rad/s, so
+kp = 0.1026 * 0.1238 = 0.0127 1/s^2 and kd = 0.1026 + 0.1238 = 0.2263 1/s.
+
+Digital emulation. Every T the law is evaluated from the measured pose; (u1, u2) = (xi, omega) is
+held by the zero-order hold, and the integrator advances by forward Euler, xi += T a. The
+reference enters through its zero-order-hold inputs (Reference.inputs): at t = kT the desired
+position is poses[k], the desired velocity u1d[k] (cos thd, sin thd), and the desired acceleration
+ad (cos thd, sin thd) + u1d[k] u2d[k] (-sin thd, cos thd), with the tangential part taken as the
+forward difference ad = (u1d[k+1] - u1d[k]) / T: the step of u1d at the next sample, the one value
+with which the Euler-advanced integrator reproduces u1d (the reference's own tangential
+acceleration is a train of impulses at the sample instants). Consequence: at zero error the law
+returns exactly the reference inputs, so from a zero initial error it tracks the exact model at
+round-off for any T; the sampling shows in how errors are corrected.
+
+Singularity at xi = 0 (Oriolo et al. discuss it: the unicycle cannot be steered by this law when
+it does not roll; the paper's robot starts every segment at rest). Here xi starts at 0 with the
+robot at rest, and while |xi| < xi_min (default 1e-3 m/s) the law switches to a different one for
+the angular velocity, omega = u2d[k] (the reference's, no feedback), while a is still the DFL
+value (it needs no division): the PD drives the speed off zero, then the full law takes over.
+At zero error this fallback is also the reference input, so exactness is kept.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dwmr.baselines._common import RATES, T_PAPER, check_k, check_output, check_positive, check_reference, \
+    check_T, read_pose
+from dwmr.controller import Action
+from dwmr.references import Reference
+
+KP = RATES[0] * RATES[1]  # 1/s^2
+KD = RATES[0] + RATES[1]  # 1/s
+
+
+class DFLController:
+    """Oriolo-De Luca-Vendittelli DFL (PD + feed-forward on the position, integrator on u1), sampled."""
+
+    name = "dfl"
+
+    def __init__(self, T: float, kp: float = KP, kd: float = KD, xi_min: float = 1e-3):
+        self.T = check_T(T)
+        self.kp = check_positive("kp", kp, "1/s^2")
+        self.kd = check_positive("kd", kd, "1/s")
+        self.xi_min = check_positive("xi_min", xi_min, "m/s")
+
+    def describe(self) -> dict:
+        disc = self.kd**2 - 4 * self.kp
+        roots = sorted([(-self.kd - math.sqrt(disc)) / 2, (-self.kd + math.sqrt(disc)) / 2]) if disc >= 0 else None
+        return {
+            "controller": self.name,
+            "gains": {"kp": self.kp, "kd": self.kd},
+            "continuous_roots_rad_s": roots,
+            "xi_min_m_s": self.xi_min,
+            "design": "continuous-time DFL (Oriolo et al. 2002), ZOH emulation, Euler integrator",
+            "tuned_to": f"paper e2 poles (0.95, 0.94) at T = {T_PAPER} s",
+        }
+
+    def reset(self, reference: Reference, pose: np.ndarray) -> None:
+        check_reference(reference, self.T)
+        self._ref = reference.poses.tolist()
+        self._u1d = reference.inputs[:, 0].tolist()
+        self._u2d = reference.inputs[:, 1].tolist()
+        self._last = reference.last
+        self._xi1, self._xi = float(pose[2]), 0.0  # at rest before k = 0
+
+    def act(self, k: int, pose: np.ndarray) -> Action:
+        check_k(k, self._last)
+        x1, x2, th = read_pose(k, pose)
+        T, xi, kp, kd = self.T, self._xi, self.kp, self.kd
+        xd, yd, thd = self._ref[k]
+        vd, wd = self._u1d[k], self._u2d[k]
+        ad = (self._u1d[k + 1] - vd) / T
+        cd, sd = math.cos(thd), math.sin(thd)
+        c, s = math.cos(th), math.sin(th)
+        v1 = ad * cd - vd * wd * sd + kp * (xd - x1) + kd * (vd * cd - xi * c)
+        v2 = ad * sd + vd * wd * cd + kp * (yd - x2) + kd * (vd * sd - xi * s)
+        a = v1 * c + v2 * s
+        omega = (v2 * c - v1 * s) / xi if abs(xi) >= self.xi_min else wd
+        check_output(k, self.name, w1=a, w2=omega)
+        xi1 = self._xi1
+        self._xi1, self._xi = th, xi + T * a
+        return Action(u1=xi, u2=omega, columns={"xi1": xi1, "xi2": omega, "w1": a, "w2": omega, "law": self.name})
