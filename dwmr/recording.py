@@ -16,8 +16,8 @@ Entity paths (stable: tests and users rely on them)
     floor/odometry          static LineStrips3D, the measured pose the controller used (x1, x2)
     floor/snapshots         static LineStrips3D, the robot's outline every 7 s (as in Fig. 5)
     floor/reference_pose    Points3D over time, the reference position at each sample
-    floor/robot             Transform3D over time, the true pose (the trace at its own rate when
-                            present, else the samples); its children are static geometry:
+    floor/robot             Transform3D over time, the true pose (the trace, at most ROBOT_RATE_HZ,
+                            when present, else the samples); its children are static geometry:
     floor/robot/body        Boxes3D, chassis 0.42 x 0.32 x 0.26 m
     floor/robot/wheels      Cylinders3D, the two wheels, radius 0.065 m, at y = +-0.144 m
     signals/<name>          Scalars, one row per sample, for each of the columns
@@ -70,6 +70,7 @@ REFERENCE_COLOR = 0x404040FF
 TRUE_COLOR = 0x1F77B4FF
 ODOMETRY_COLOR = 0xFF7F0EFF
 MAX_PATH_POINTS = 5000
+ROBOT_RATE_HZ = 100.0  # the robot's pose is shown at most this often: smooth to the eye, cheap to write
 
 
 def _durations(t: np.ndarray) -> np.ndarray:
@@ -277,6 +278,9 @@ def _log_floor(rec: rr.RecordingStream, log: RunLog) -> None:
         ),
         static=True,
     )
+    if len(t_true) > 1:
+        every = max(1, int(round(1.0 / (ROBOT_RATE_HZ * float(np.median(np.diff(t_true)))))))
+        t_true, x_true, y_true, th_true = (a[::every] for a in (t_true, x_true, y_true, th_true))
     # Sample index of each true-motion row: the sample interval it lies in.
     k = np.asarray(s["k"], dtype=np.int64)
     t_samples = np.asarray(s["t"], dtype=float)

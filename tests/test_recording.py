@@ -101,7 +101,8 @@ def test_paths_and_robot(rrd, synthetic_log):
     true = np.array(static(rrd, "/floor/true", "LineStrips3D:strips")[0][0])
     assert len(true) > synthetic_log.samples  # from the 1 kHz trace
     robot = temporal(rrd, "/floor/robot", "Transform3D:translation")
-    assert robot.num_rows == len(synthetic_log.trace)
+    # the 1 kHz trace, shown at ROBOT_RATE_HZ: every tenth row
+    assert robot.num_rows == len(synthetic_log.trace[::10])
     half_sizes = static(rrd, "/floor/robot/body", "Boxes3D:half_sizes")[0]
     np.testing.assert_allclose(half_sizes, [[0.21, 0.16, 0.13]], rtol=1e-6)
     radii = static(rrd, "/floor/robot/wheels", "Cylinders3D:radii")[0]
