@@ -12,7 +12,7 @@ from pathlib import Path
 
 from dwmr.gains import PAPER_POLES, Poles
 from dwmr.references import PATHS
-from dwmr.spec import PLANTS, RunSpec, execute, summary
+from dwmr.spec import CONTROLLERS, PLANTS, RunSpec, execute, summary
 
 
 class _Parser(argparse.ArgumentParser):
@@ -49,6 +49,8 @@ def parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run one closed-loop experiment and write its run directory")
     r.add_argument("path", choices=list(PATHS), help="reference path")
     r.add_argument("--plant", choices=PLANTS, default="mujoco", help="plant (default: mujoco)")
+    r.add_argument("--controller", choices=CONTROLLERS, default="exact",
+                   help="the paper's commuted exact design (default), or a baseline")
     r.add_argument("--T", type=_number("sampling period > 0 s"), default=0.5, help="sampling period, s (0.5)")
     r.add_argument("--eps", type=_number("threshold > 0 rad/s"), default=0.05, help="commutation threshold (0.05)")
     r.add_argument("--init-error", type=_numbers(3, "DX,DY,DTHETA in m, m, rad"), default=(0.0, 0.0, 0.0),
@@ -71,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
 
         return bench(args.rest)
     try:
-        spec = RunSpec(path=args.path, plant=args.plant, T=args.T, eps=args.eps, init_error=args.init_error,
+        spec = RunSpec(path=args.path, plant=args.plant, controller=args.controller, T=args.T, eps=args.eps, init_error=args.init_error,
                        poles=Poles(e1=args.poles_e1, e2=args.poles_e2, et1=args.poles_et1))
         out = args.out or Path("runs") / f"{spec.path}-{spec.plant}-{time.strftime('%Y%m%d-%H%M%S')}"
         metrics = execute(spec, out, rrd=not args.no_rrd, figures=not args.no_figures, progress=sys.stderr.isatty())
