@@ -33,9 +33,9 @@
            armature = N^2 * rotor inertia = 30^2 * 4e-6 -->
       <joint type="hinge" axis="0 1 0" damping="0.002" frictionloss="0.06" armature="0.0036"/>
       <!-- DC motor, control = voltage: torque at the wheel = N Kt/R V - N^2 Kt Ke/R omega
-           with N = 30, Kt = Ke = 0.016, R = 2.4: gainprm = Kt/R, biasprm[2] = -Kt Ke/R -->
-      <general gear="30" ctrlrange="-12 12" gainprm="0.0066666666666666671" biastype="affine"
-               biasprm="0 0 -0.00010666666666666667"/>
+           with N = 30, Kt = Ke = 0.016, R = 4.8: gainprm = Kt/R, biasprm[2] = -Kt Ke/R -->
+      <general gear="30" ctrlrange="-12 12" gainprm="0.0033333333333333335" biastype="affine"
+               biasprm="0 0 -5.3333333333333333e-05"/>
     </default>
   </default>
 

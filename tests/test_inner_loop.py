@@ -35,9 +35,9 @@ def test_steady_wheel_speed_matches_dc_motor(V):
     mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
     d.ctrl[:] = V
     ws = []
-    for k in range(3500):  # mechanical time constant ~0.2 s: 3 s is 15 of them
+    for k in range(7000):  # mechanical time constant ~0.42 s: 6.5 s is 15 of them (3e-7)
         mujoco.mj_step(m, d)
-        if k >= 3000:
+        if k >= 6500:
             ws.append(d.joint("left_wheel").qvel[0])
     expected = steady_speed(V, MotorParams())
     assert np.mean(ws) == pytest.approx(expected, rel=1e-5)
@@ -91,7 +91,7 @@ def test_pid_saturates_and_does_not_wind_up():
 
 
 def test_pid_integrates_only_inside_the_band():
-    lp = InnerLoopParams()
+    lp = InnerLoopParams(integral_band=0.2)
     pid = WheelPID(lp, 0.001)
     pid.set_setpoint(1.0)
     pid.update(1.0 - 2 * lp.integral_band)  # large error: no integration

@@ -14,11 +14,12 @@ are exact to one count.
 PID (per wheel, on wheel speed, rad/s in, volts out):
     V = FF(w*) + kp e + I - kd (w_hat - w_hat_prev) / dt,   e = w* - w_hat
     FF(w*) = N Ke w* + R/(N Kt) (tau_c sign(w*) + b w*)    (back-EMF + friction compensation)
-    I += ki dt e only while |e| < integral_band (integral separation: the feed-forward carries
-    setpoint steps, the integrator only trims what the feed-forward gets wrong, so it does not
-    wind up during a step and repay it as overshoot), and not while V is saturated and e pushes
-    further into saturation (anti-windup by conditional integration); V is clipped to +-v_max
-    (the battery voltage).
+    I += ki dt e, but not while V is saturated and e pushes further into saturation (anti-windup
+    by conditional integration); V is clipped to +-v_max (the battery voltage). Optionally the
+    integrator runs only while |e| < integral_band (integral separation). It is off by default
+    (band = inf): the integral of the speed error is the wheel's angle lag, and an integrator
+    that repays it after every setpoint change makes each sample's displacement the commanded
+    one; with a 0.2 rad/s band the paper's run tracked twice as badly (14.6 vs 7.5 mm).
 The derivative acts on the measurement (no kick on setpoint steps).
 """
 from __future__ import annotations
@@ -40,12 +41,12 @@ class InnerLoopParams:
     motor: the constants the feed-forward assumes (nominal).
     """
 
-    kp: float = 16.0  # V per rad/s of wheel-speed error
-    ki: float = 200.0  # V per rad of integrated error (V / (rad/s) / s)
+    kp: float = 32.0  # V per rad/s of wheel-speed error
+    ki: float = 400.0  # V per rad of integrated error (V / (rad/s) / s)
     kd: float = 0.0  # V per rad/s^2; see module docstring (differentiates a quantised estimate)
     speed_window: int = 5  # ticks (ms at 1 kHz) of the count-difference speed estimate
     counts_per_rev: int = 1000  # encoder counts per motor revolution
-    integral_band: float = 0.2  # rad/s; integrate only while |error| < band (inf: always)
+    integral_band: float = math.inf  # rad/s; integrate only while |error| < band (inf: always)
     friction_compensation: bool = True
     wheel_radius: float = 0.065  # m, nominal (paper)
     half_axle: float = 0.144  # m, l = 0.288 / 2 (paper)

@@ -11,7 +11,10 @@ biasprm = (0, 0, -Kt Ke/R)), the losses are the joint's `frictionloss` and `damp
 rotor inertia appears at the wheel as the joint's `armature` = N^2 J_rotor.
 
 The constants are those of a plausible 12 V, 30:1 spur gearmotor of the 37 mm class (stated, not
-taken from a datasheet): no-load wheel speed about 24 rad/s (230 rpm) at 12 V, stall current 5 A.
+taken from a datasheet): no-load wheel speed 22.8 rad/s (218 rpm) at 12 V, stall current 2.5 A,
+stall torque 1.2 N m at the wheel. The stall torque is kept below what the tyres can transmit
+(mu N r = 1.0 x ~27 N x 0.065 m = 1.7 N m per wheel) so that full reverse voltage while
+driving at path speeds brakes without locking the wheels; with R = 2.4 ohm (2.4 N m) it did.
 """
 from __future__ import annotations
 
@@ -36,7 +39,7 @@ class MotorParams:
     gear: float = 30.0  # N, reduction ratio (motor turns per wheel turn)
     kt: float = 0.016  # torque constant, N m / A (motor side)
     ke: float = 0.016  # back-EMF constant, V s / rad (motor side; = kt in SI)
-    resistance: float = 2.4  # armature resistance, ohm
+    resistance: float = 4.8  # armature resistance, ohm
     rotor_inertia: float = 4e-6  # kg m^2 (motor side)
     coulomb: float = 0.06  # gearbox Coulomb friction at the wheel, N m
     viscous: float = 0.002  # gearbox viscous friction at the wheel, N m s / rad

@@ -95,7 +95,9 @@ class MujocoPlant:
         self._settle()
         self._rows = -(-self.n // trace_every)
         self._qbuf = np.empty((self._rows, m.nq))
-        self._vbuf = np.empty((self._rows, 2))
+        self._qflat = memoryview(self._qbuf.reshape(-1))
+        self._vbuf_r = [0.0] * self._rows  # lists: a list store is ~5x cheaper than numpy's
+        self._vbuf_l = [0.0] * self._rows
         self.reset(np.zeros(3))
 
     # -- set-up -----------------------------------------------------------------------------
@@ -179,8 +181,9 @@ class MujocoPlant:
         ir, il, pwr, pwl = self._int_r, self._int_l, self._pw_r, self._pw_l
         ox, oy, oth = self._odo
         every = self.trace_every
-        qbuf, vbuf = self._qbuf, self._vbuf
-        qpos_arr = d.qpos
+        qflat, vbuf_r, vbuf_l = self._qflat, self._vbuf_r, self._vbuf_l
+        nq = m.nq
+        off = 0
         t0 = d.time
         sum_vr = sum_vl = 0.0
         nsat = 0
@@ -261,9 +264,10 @@ class MujocoPlant:
             cnt += 1
             if cnt == every:
                 cnt = 0
-                qbuf[row] = qpos_arr
-                vbuf[row, 0] = vr
-                vbuf[row, 1] = vl
+                qflat[off:off + nq] = qp  # memoryview slice copy: ~1/3 of a numpy row store
+                off += nq
+                vbuf_r[row] = vr
+                vbuf_l[row] = vl
                 row += 1
 
         # the sample instant at the end of the hold: one more encoder read for odometry (the
@@ -321,7 +325,7 @@ class MujocoPlant:
 
     def _make_trace(self, t0: float, rows: int) -> np.ndarray:
         q = self._qbuf[:rows]
-        v = self._vbuf[:rows]
+        v = np.column_stack([self._vbuf_r[:rows], self._vbuf_l[:rows]])
         dt_row = self.dt * self.trace_every
         t = t0 + dt_row * np.arange(1, rows + 1)
         t1 = self.data.time
