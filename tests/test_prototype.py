@@ -39,6 +39,18 @@ def test_interface():
     assert plant.describe()["plant"] == "mujoco"
 
 
+def test_decimated_trace_ends_at_the_sample():
+    full, dec = MujocoPlant(0.5), MujocoPlant(0.5, trace_every=10)
+    for p in (full, dec):
+        p.reset(np.zeros(3))
+    a, b = full.hold(0.2, 0.4), dec.hold(0.2, 0.4)
+    assert b.trace.shape == (50, 8)
+    np.testing.assert_array_equal(b.trace, a.trace[9::10])  # same physics, every 10th row
+    np.testing.assert_array_equal(a.true, b.true)
+    with pytest.raises(ValueError, match="trace_every"):
+        MujocoPlant(0.5, trace_every=3)
+
+
 def test_reset_places_the_axle_centre_at_the_pose():
     plant = MujocoPlant(0.1)
     pose = np.array([-1.0, 2.5, -2.8])
@@ -161,3 +173,14 @@ def test_bad_commands_and_poses_are_rejected():
         plant.reset(np.array([0.0, math.nan, 0.0]))
     with pytest.raises(ValueError, match="u1, u2"):
         plant.hold(math.inf, 0.0)
+
+
+def test_heading_is_continuous_over_turns():
+    """Turning on the spot at 1 rad/s for 13 s (two turns): theta0 runs to ~13 rad, no jumps."""
+    plant = MujocoPlant(0.5)
+    plant.reset(np.array([0.0, 0.0, 3.0]))
+    holds = _run(plant, 0.0, 1.0, 13.0)
+    th = np.concatenate([h.trace[:, 3] for h in holds])
+    assert np.max(np.abs(np.diff(th))) < 0.01  # 1 ms at 1 rad/s is 1 mrad
+    assert holds[-1].true[2] == pytest.approx(3.0 + 13.0, abs=0.05)
+    assert holds[-1].measured[2] == pytest.approx(holds[-1].true[2], abs=0.05)

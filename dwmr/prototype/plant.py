@@ -71,6 +71,8 @@ class MujocoPlant:
         self.dt = params.timestep
         self.n = ticks_per_sample(T, self.dt)
         self.T = self.n * self.dt
+        if self.n % trace_every:
+            raise ValueError(f"trace_every must divide the {self.n} ticks of a sample, got {trace_every}")
         self.trace_every = trace_every
 
         self.model = m = compile_model(params)
@@ -188,7 +190,7 @@ class MujocoPlant:
         sum_vr = sum_vl = 0.0
         nsat = 0
         row = 0
-        cnt = every - 1
+        cnt = 0
 
         for _ in range(self.n):
             # encoders: quantised motor-shaft angle of the current state
@@ -351,6 +353,8 @@ class MujocoPlant:
         steps = np.diff(yaw, prepend=self._theta_true)
         steps = (steps + np.pi) % (2.0 * np.pi) - np.pi
         theta = self._theta_true + np.cumsum(steps)
+        # snap to yaw + 2 pi k: the turn count from the unwrapping, the value without its round-off
+        theta = yaw + 2.0 * np.pi * np.round((theta - yaw) / (2.0 * np.pi))
         out = np.empty((rows, len(self.trace_columns)))
         out[:, 0] = t
         out[:, 1] = q[:, 0]
@@ -373,4 +377,9 @@ class MujocoPlant:
             "inner_loop": self.loop.as_dict(),
             "rest_height": self._rest_z,
             "controller_sees": "odometry from quantised encoder counts",
+            "motor_derived": {
+                "torque_gain_Nm_per_V": self.params.motor.torque_gain,
+                "emf_damping_Nms_per_rad": self.params.motor.emf_damping,
+                "armature_kgm2": self.params.motor.armature,
+            },
         }
