@@ -330,7 +330,7 @@ class MujocoPlant:
         v = np.column_stack([self._vbuf_r[:rows], self._vbuf_l[:rows]])
         dt_row = self.dt * self.trace_every
         t = t0 + dt_row * np.arange(1, rows + 1)
-        t1 = self.data.time
+        t1 = t0 + self.T  # not data.time: MuJoCo's reset of a diverged state zeroes it
         if self._warning_count() > self._warn0:
             # MuJoCo resets a diverged state silently; only its warning counters tell
             self._warn0 = self._warning_count()
