@@ -46,8 +46,8 @@ def _plant(plant: MujocoPlant, steps: int) -> float:
     return holds * plant.n / (time.perf_counter() - t)
 
 
-def measure(seconds: float = 5.0, repeats: int = 5, T: float = 0.5) -> dict:
-    plant = MujocoPlant(T)
+def measure(seconds: float = 5.0, repeats: int = 5, T: float = 0.5, trace_every: int = 1) -> dict:
+    plant = MujocoPlant(T, trace_every=trace_every)
     steps = round(seconds / plant.dt)
     _raw(plant, 2000)  # warm-up
     _plant(plant, 2000)
@@ -63,12 +63,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="dwmr bench", description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per run (5)")
     ap.add_argument("--repeats", type=int, default=5, help="alternating runs of each (5)")
+    ap.add_argument("--trace-every", type=int, default=1,
+                    help="plant trace decimation in ticks (1: the 1 kHz trace the plant records by default)")
     args = ap.parse_args(argv)
     if not args.seconds > 0 or args.repeats < 1:
         raise ValueError("--seconds must be > 0 and --repeats >= 1")
-    r = measure(args.seconds, args.repeats)
+    r = measure(args.seconds, args.repeats, trace_every=args.trace_every)
     print(f"mujoco {mujoco.__version__}, Python {platform.python_version()}, one thread; "
-          f"{r['steps']} steps per run, best of {args.repeats}")
+          f"{r['steps']} steps per run, best of {args.repeats}; plant trace every {args.trace_every} tick(s)")
     print(f"raw mj_step      {r['raw']:10.0f} steps/s   (runs: "
           + ", ".join(f"{x:.0f}" for x in r["raw_all"]) + ")")
     print(f"full plant       {r['plant']:10.0f} steps/s   (runs: "
