@@ -45,3 +45,21 @@ def test_a_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path):
 def test_run_ids_are_stable_and_distinct():
     a, b = RunSpec(T=0.5), RunSpec(T=0.5, eps=0.06)
     assert run_id(a) == run_id(RunSpec(T=0.5)) and run_id(a) != run_id(b)
+
+
+def test_ray_backend_runs_the_same_sweep_on_a_local_instance(tmp_path):
+    """CI installs the `ray` extra; without it (a default install) there is nothing to test."""
+    import pytest
+
+    pytest.importorskip("ray")
+    rows = sweep(specs()[:2], tmp_path, workers=2, backend="ray", progress=False)
+    ref = sweep(specs()[:2], tmp_path / "processes", workers=1, progress=False)
+    assert [r["failure"] for r in rows] == ["", ""]
+    assert [r["max_position_error_true"] for r in rows] == [r["max_position_error_true"] for r in ref]
+
+
+def test_unknown_backend_is_rejected(tmp_path):
+    import pytest
+
+    with pytest.raises(ValueError, match="--backend must be one of process, ray"):
+        sweep(specs()[:1], tmp_path, backend="dask")
