@@ -61,17 +61,19 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, default=None, help="run directory (default: runs/PATH-PLANT-TIMESTAMP)")
     r.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
     r.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
-    b = sub.add_parser("bench", help="benchmark the MuJoCo plant against raw mj_step")
-    b.add_argument("rest", nargs=argparse.REMAINDER)
+    sub.add_parser("bench", help="benchmark the MuJoCo plant against raw mj_step (dwmr bench --help)",
+                   add_help=False)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
-    if args.command == "bench":
+    args, rest = parser().parse_known_args(argv)
+    if args.command == "bench":  # its options are dwmr.bench's own
         from dwmr.bench import main as bench
 
-        return bench(args.rest)
+        return bench(rest)
+    if rest:
+        parser().error(f"unrecognized arguments: {' '.join(rest)}")
     try:
         spec = RunSpec(path=args.path, plant=args.plant, controller=args.controller, T=args.T, eps=args.eps, init_error=args.init_error,
                        poles=Poles(e1=args.poles_e1, e2=args.poles_e2, et1=args.poles_et1))

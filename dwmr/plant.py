@@ -17,7 +17,8 @@ MODELS = {"exact": step_exact, "euler": step_euler}
 
 
 class PlantFailure(RuntimeError):
-    """The plant cannot go on (non-finite state, robot off the floor); the message says when."""
+    """The plant cannot go on (non-finite state, MuJoCo warning, robot off the floor); the
+    message says when."""
 
 
 @dataclass(frozen=True)

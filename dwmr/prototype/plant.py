@@ -17,7 +17,7 @@ import math
 import mujoco
 import numpy as np
 
-from dwmr.plant import Hold
+from dwmr.plant import Hold, PlantFailure
 from dwmr.prototype.inner_loop import TWO_PI, InnerLoopParams
 from dwmr.prototype.model import ModelParams, compile_model
 from dwmr.prototype.motor import feedforward_voltage
@@ -29,10 +29,6 @@ LIFT_LIMIT = 0.005  # m
 TILT_LIMIT = 0.05  # rad
 
 SETTLE_TIME = 1.0  # s of settling at construction to find the resting height and pitch
-
-
-class PlantFailure(RuntimeError):
-    """The simulation left its domain (non-finite state, MuJoCo warning, robot off the floor)."""
 
 
 def ticks_per_sample(T: float, timestep: float) -> int:
