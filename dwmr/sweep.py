@@ -77,8 +77,11 @@ def sweep(
         shutil.rmtree(stale, ignore_errors=True)
     dirs = [root / run_id(s) for s in specs]
     rows: list[dict | None] = [None] * len(specs)
-    todo = []
+    todo, first = [], {}
     for i, (spec, d) in enumerate(zip(specs, dirs)):
+        if d in first:  # the same run listed twice is run once
+            continue
+        first[d] = i
         done = _finished(d)
         if done is None:
             todo.append(i)
@@ -91,6 +94,7 @@ def sweep(
         rows[i] = row
         bar.update(1)
     bar.close()
+    rows = [row if row is not None else dict(rows[first[d]]) for row, d in zip(rows, dirs)]
     return rows
 
 

@@ -19,15 +19,27 @@ from pathlib import Path
 from dwmr.spec import CONTROLLERS, RunSpec
 from dwmr.sweep import sweep, write_table
 
+# the designs compared: a label and the RunSpec fields it sets at period T. The paper's eps is in
+# rad/s; law w's gain from an output error to w1 grows like 2 / (T^2 (xi2 + w2)), so the second
+# variant keeps the commutation threshold fixed in heading change per sample instead (T eps = 0.025
+# rad, the paper's value at T = 0.5 s)
+VARIANTS = {
+    "exact": lambda T: dict(controller="exact", eps=0.05),
+    "exact, eps T = 0.025": lambda T: dict(controller="exact", eps=0.025 / T),
+    **{c: (lambda c: lambda T: dict(controller=c))(c) for c in CONTROLLERS if c != "exact"},
+}
 FULL = dict(T=(0.05, 0.1, 0.2, 0.5, 1.0), path=("paper", "circle", "figure8"), plant=("kinematic", "mujoco"),
             init_error=((0.0, 0.0, 0.0), (0.05, -0.05, 0.1)))
 QUICK = dict(T=(0.1, 0.5), path=("circle",), plant=("kinematic", "mujoco"), init_error=((0.0, 0.0, 0.0),))
 
 
-def grid(axes: dict) -> list[RunSpec]:
-    return [RunSpec(path=p, plant=pl, controller=c, T=T, init_error=e)
-            for p, pl, c, T, e in itertools.product(axes["path"], axes["plant"], CONTROLLERS, axes["T"],
-                                                    axes["init_error"])]
+def grid(axes: dict) -> tuple[list[RunSpec], list[str]]:
+    """The study's runs and the variant label of each."""
+    specs, labels = [], []
+    for p, pl, v, T, e in itertools.product(axes["path"], axes["plant"], VARIANTS, axes["T"], axes["init_error"]):
+        specs.append(RunSpec(path=p, plant=pl, T=T, init_error=e, **VARIANTS[v](T)))
+        labels.append(v)
+    return specs, labels
 
 
 def headline(rows: list[dict], metric: str = "max_position_error_true") -> str:
@@ -39,10 +51,10 @@ def headline(rows: list[dict], metric: str = "max_position_error_true") -> str:
         out.append(f"\n**{path}, {plant} plant, initial error ({err})**: {metric} [m]\n")
         out.append("| controller | " + " | ".join(f"T = {T:g} s" for T in Ts) + " |")
         out.append("|---" * (len(Ts) + 1) + "|")
-        for c in CONTROLLERS:
+        for c in VARIANTS:
             cells = []
             for T in Ts:
-                r = next((r for r in sel if r["controller"] == c and r["T"] == T), None)
+                r = next((r for r in sel if r["variant"] == c and r["T"] == T), None)
                 cells.append("" if r is None else ("failed" if r["failure"] else f"{r[metric]:.3g}"))
             out.append(f"| {c} | " + " | ".join(cells) + " |")
     return "\n".join(out) + "\n"
@@ -57,8 +69,8 @@ def plot(rows: list[dict], path: Path) -> None:
     FigureCanvasAgg(fig)
     for i, name in enumerate(paths):
         ax = fig.add_subplot(1, len(paths), i + 1)
-        for c, plant in itertools.product(CONTROLLERS, sorted({r["plant"] for r in rows})):
-            sel = sorted((r for r in rows if r["path"] == name and r["controller"] == c and r["plant"] == plant
+        for c, plant in itertools.product(VARIANTS, sorted({r["plant"] for r in rows})):
+            sel = sorted((r for r in rows if r["path"] == name and r["variant"] == c and r["plant"] == plant
                           and r["init_error"] == "0,0,0" and not r["failure"]), key=lambda r: r["T"])
             if sel:
                 ax.plot([r["T"] for r in sel], [max(r["max_position_error_true"], 1e-16) for r in sel],
@@ -80,12 +92,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quick", action="store_true", help="a small grid (circle, T = 0.1, 0.5 s)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
     args = p.parse_args(argv)
+    specs, labels = grid(QUICK if args.quick else FULL)
     try:
-        rows = sweep(grid(QUICK if args.quick else FULL), args.out / "runs", workers=args.workers,
-                     progress=sys.stderr.isatty())
+        rows = sweep(specs, args.out / "runs", workers=args.workers, progress=sys.stderr.isatty())
     except ValueError as exc:
         print(f"sampling_period.py: error: {exc}", file=sys.stderr)
         return 2
+    rows = [{"variant": v, **r} for v, r in zip(labels, rows)]
     write_table(rows, args.out / "results.csv")
     (args.out / "results.md").write_text("# Sampling-period study\n" + headline(rows))
     plot(rows, args.out / "error_vs_T.png")

@@ -63,3 +63,10 @@ def test_unknown_backend_is_rejected(tmp_path):
 
     with pytest.raises(ValueError, match="--backend must be one of process, ray"):
         sweep(specs()[:1], tmp_path, backend="dask")
+
+
+def test_a_spec_listed_twice_is_run_once(tmp_path):
+    s = specs()[0]
+    rows = sweep([s, s], tmp_path, workers=2, progress=False)
+    assert rows[0] == rows[1] and rows[0]["failure"] == ""
+    assert len([p for p in tmp_path.iterdir() if not p.name.startswith(".")]) == 1
