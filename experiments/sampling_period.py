@@ -69,17 +69,18 @@ def plot(rows: list[dict], path: Path) -> None:
     FigureCanvasAgg(fig)
     for i, name in enumerate(paths):
         ax = fig.add_subplot(1, len(paths), i + 1)
-        for c, plant in itertools.product(VARIANTS, sorted({r["plant"] for r in rows})):
+        for (j, c), plant in itertools.product(enumerate(VARIANTS), sorted({r["plant"] for r in rows})):
             sel = sorted((r for r in rows if r["path"] == name and r["variant"] == c and r["plant"] == plant
                           and r["init_error"] == "0,0,0" and not r["failure"]), key=lambda r: r["T"])
             if sel:
                 ax.plot([r["T"] for r in sel], [max(r["max_position_error_true"], 1e-16) for r in sel],
-                        marker="o", ls="-" if plant == "mujoco" else "--", label=f"{c} ({plant})")
+                        marker="o" if plant == "mujoco" else ".", color=f"C{j}",
+                        ls="-" if plant == "mujoco" else "--", label=f"{c} ({plant})")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("sampling period T [s]")
         ax.set_ylabel("max true position error [m]")
-        ax.set_title(f"{name} path, zero initial error")
+        ax.set_title(f"{name} path, zero initial error\n(solid: MuJoCo, dashed: kinematic)", fontsize=9)
         ax.grid(True, which="both", lw=0.3)
     fig.axes[0].legend(fontsize=7)
     fig.tight_layout()
