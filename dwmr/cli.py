@@ -1,10 +1,11 @@
-"""The `dwmr` command line: `dwmr run PATH [options]`, `dwmr bench`.
+"""The `dwmr` command line: `dwmr run PATH [options]`, `dwmr bench`, `dwmr throughput`.
 
 Bad input ends with one line naming the parameter and what is allowed, and exit status 2.
 """
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
 import sys
 import time
@@ -13,6 +14,12 @@ from pathlib import Path
 from dwmr.gains import PAPER_POLES, Poles
 from dwmr.references import PATHS
 from dwmr.spec import CONTROLLERS, PLANTS, RunSpec, execute, summary
+
+
+PASSTHROUGH = {
+    "bench": ("dwmr.bench", "steps/s of the MuJoCo plant against raw mj_step"),
+    "throughput": ("dwmr.throughput", "paper runs per minute, serial and parallel"),
+}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -61,17 +68,15 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, default=None, help="run directory (default: runs/PATH-PLANT-TIMESTAMP)")
     r.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
     r.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
-    sub.add_parser("bench", help="benchmark the MuJoCo plant against raw mj_step (dwmr bench --help)",
-                   add_help=False)
+    for name, what in PASSTHROUGH.items():
+        sub.add_parser(name, help=f"{what[1]} ({name} --help)", add_help=False)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args, rest = parser().parse_known_args(argv)
-    if args.command == "bench":  # its options are dwmr.bench's own
-        from dwmr.bench import main as bench
-
-        return bench(rest)
+    if args.command in PASSTHROUGH:  # benchmarks parse their own options
+        return importlib.import_module(PASSTHROUGH[args.command][0]).main(rest)
     if rest:
         parser().error(f"unrecognized arguments: {' '.join(rest)}")
     try:
