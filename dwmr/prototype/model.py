@@ -36,6 +36,9 @@ class ModelParams:
 
     wheel_radius, wheel_separation: of the simulated robot; the controller keeps the nominal ones,
         so changing these makes a model mismatch.
+    wheel_radius_right, wheel_radius_left: per-wheel radii of the simulated robot, m; None (the
+        default) is `wheel_radius`. With unequal radii each wheel's hinge sits at its own radius
+        above the floor and the chassis frame at their mean, so the chassis stays level.
     chassis_mass: the aluminium shell (the rest: battery 2.3, motors 2 x 0.35, electronics 0.5,
         wheels 2 x 0.25, castors 2 x 0.1 kg).
     payload_mass, payload_pos: an extra 0.1 m box fixed to the chassis (body frame, m).
@@ -46,6 +49,8 @@ class ModelParams:
 
     wheel_radius: float = NOMINAL_WHEEL_RADIUS
     wheel_separation: float = NOMINAL_WHEEL_SEPARATION
+    wheel_radius_right: float | None = None
+    wheel_radius_left: float | None = None
     chassis_mass: float = 4.0
     payload_mass: float = 0.0
     payload_pos: tuple[float, float, float] = (0.10, 0.0, 0.17)
@@ -57,6 +62,10 @@ class ModelParams:
         _positive("wheel_radius", self.wheel_radius, "m")
         if not self.wheel_radius <= 0.5:
             raise ValueError(f"wheel_radius must be in (0, 0.5] m, got {self.wheel_radius}")
+        for name in ("wheel_radius_right", "wheel_radius_left"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and 0 < v <= 0.5):
+                raise ValueError(f"{name} must be None or in (0, 0.5] m, got {v}")
         _positive("wheel_separation", self.wheel_separation, "m")
         if not self.wheel_separation <= 2.0:
             raise ValueError(f"wheel_separation must be in (0, 2] m, got {self.wheel_separation}")
@@ -71,6 +80,13 @@ class ModelParams:
         if not self.timestep <= 0.01:
             raise ValueError(f"timestep must be in (0, 0.01] s, got {self.timestep}")
 
+    @property
+    def radii(self) -> tuple[float, float]:
+        """(right, left) wheel radii of the simulated robot, m."""
+        r = self.wheel_radius
+        return (r if self.wheel_radius_right is None else float(self.wheel_radius_right),
+                r if self.wheel_radius_left is None else float(self.wheel_radius_left))
+
     def as_dict(self) -> dict:
         d = asdict(self)
         d["payload_pos"] = list(self.payload_pos)
@@ -81,21 +97,24 @@ def build_mjcf(params: ModelParams = ModelParams()) -> mjcf.RootElement:
     """The scene as a dm_control.mjcf tree with `params` applied to the robot."""
     root = mjcf.from_path(str(SCENE_XML))
     p = params
-    r = p.wheel_radius
+    r_right, r_left = p.radii
+    # the chassis frame (axle centre) at the mean radius; (r + r) / 2 == r exactly, so equal
+    # radii give the nominal tree
+    r = 0.5 * (r_right + r_left)
     root.option.timestep = p.timestep
 
     chassis = root.find("body", "chassis")
     chassis.pos = [0.0, 0.0, r]
     half = 0.5 * p.wheel_separation
-    for side, sign in (("left", 1.0), ("right", -1.0)):
+    for side, sign, r_side in (("left", 1.0, r_left), ("right", -1.0, r_right)):
         wheel = root.find("body", f"{side}_wheel_link")
-        wheel.pos = [0.0, sign * half, 0.0]
+        wheel.pos = [0.0, sign * half, r_side - r]
         col = root.find("geom", f"{side}_wheel_collision")
         width2 = col.size[1]
-        col.size = [r, width2, r]
+        col.size = [r_side, width2, r_side]
         col.friction = [p.floor_friction, 0.005, 0.0001]
         vis = root.find("geom", f"{side}_wheel_visual")
-        vis.size = [r, width2]
+        vis.size = [r_side, width2]
         # castors keep their bottom on the floor whatever the wheel radius
         castor = root.find("body", f"{side}_castor")
         castor.pos = [castor.pos[0], castor.pos[1], CASTOR_RADIUS - r]

@@ -6,6 +6,12 @@ current state), updates the speed estimates, the PIDs and the odometry, writes t
 and calls `mujoco.mj_step` once. The loop body is the arithmetic of `inner_loop.py` and
 `odometry.py` inlined on plain floats (tests/test_inner_loop.py replays it through those classes).
 
+Faults (`dwmr.prototype.faults.Faults`, all off by default) change the model before it is
+compiled (radii, axle, friction, payload, castor friction, slip patch), split a sample into two
+segments of the same loop (actuation delay: the previous setpoints for the first ticks), scale
+the motors' voltage gain once per sample (battery sag), or route the encoder reads through
+`_FaultyEncoder` with pregenerated per-sample noise (a branch on a local bool when off).
+
 The controller sees only odometry (`Hold.measured`); the true pose of the axle centre
 (`Hold.true`, heading unwrapped) is for evaluation. `Hold.trace` holds the true motion at every
 physics tick (1 kHz, see `trace_every`).
@@ -18,8 +24,9 @@ import mujoco
 import numpy as np
 
 from dwmr.plant import Hold, PlantFailure
+from dwmr.prototype.faults import Faults
 from dwmr.prototype.inner_loop import TWO_PI, InnerLoopParams
-from dwmr.prototype.model import ModelParams, compile_model
+from dwmr.prototype.model import ModelParams, build_mjcf
 from dwmr.prototype.motor import feedforward_voltage
 
 # Leaving the floor: the axle centre rises this much above its resting height, or the chassis
@@ -43,6 +50,47 @@ def ticks_per_sample(T: float, timestep: float) -> int:
     return n
 
 
+class _FaultyEncoder:
+    """One encoder with reading noise and missed counts (only used when either is on).
+
+    read(x, noise): x = motor angle in counts (angle * counts / rad). The true motion is counted
+    as q = floor(x); every count q passes through (either way) is missed with probability p, and
+    a missed count is lost for good (`lost`, signed by the direction it was missed in). The
+    reading is floor(x + noise) - lost. Misses are drawn as geometric gaps between missed
+    counts, pregenerated in vectorised chunks of the count stream.
+    """
+
+    __slots__ = ("p", "rng", "chunk", "gaps", "ig", "pq", "trav", "miss", "lost")
+
+    def __init__(self, p: float, rng: np.random.Generator, q0: int, chunk: int = 4096):
+        self.p, self.rng, self.chunk = p, rng, chunk
+        self.gaps: list[int] = []
+        self.ig = 0
+        self.pq = q0
+        self.trav = 0
+        self.lost = 0
+        self.miss = self._next_gap() if p > 0 else math.inf  # travel at which the next miss falls
+
+    def _next_gap(self) -> int:
+        if self.ig == len(self.gaps):
+            self.gaps = self.rng.geometric(self.p, size=self.chunk).tolist()
+            self.ig = 0
+        g = self.gaps[self.ig]
+        self.ig += 1
+        return g
+
+    def read(self, x: float, noise: float) -> int:
+        q = math.floor(x)
+        dq = q - self.pq
+        if dq:
+            self.pq = q
+            self.trav += dq if dq > 0 else -dq
+            while self.trav >= self.miss:
+                self.lost += 1 if dq > 0 else -1
+                self.miss += self._next_gap()
+        return math.floor(x + noise) - self.lost
+
+
 class MujocoPlant:
     """The prototype of Section 5.1 simulated in MuJoCo, held at (u1, u2) for T at a time."""
 
@@ -54,15 +102,22 @@ class MujocoPlant:
         T: float,
         params: ModelParams = ModelParams(),
         loop: InnerLoopParams = InnerLoopParams(),
+        faults: Faults | dict = Faults(),
         trace_every: int = 1,
     ):
+        if isinstance(faults, dict):
+            faults = Faults.from_dict(faults)
+        if not isinstance(faults, Faults):
+            raise ValueError(f"faults must be a Faults (or its dict), got {type(faults).__name__}")
         if not isinstance(params, ModelParams):
             raise ValueError(f"params must be a ModelParams, got {type(params).__name__}")
         if not isinstance(loop, InnerLoopParams):
             raise ValueError(f"loop must be an InnerLoopParams, got {type(loop).__name__}")
         if not (isinstance(trace_every, int) and trace_every >= 1):
             raise ValueError(f"trace_every must be an integer >= 1 tick, got {trace_every}")
-        self.params = params
+        self.faults = faults
+        self.params_given = params
+        self.params = params = faults.model_params(params)  # the simulated robot
         self.loop = loop
         self.dt = params.timestep
         self.n = ticks_per_sample(T, self.dt)
@@ -70,8 +125,15 @@ class MujocoPlant:
         if self.n % trace_every:
             raise ValueError(f"trace_every must divide the {self.n} ticks of a sample, got {trace_every}")
         self.trace_every = trace_every
+        nd = round(faults.delay_s / self.dt)
+        if abs(nd * self.dt - faults.delay_s) > 1e-9 or nd > self.n:
+            raise ValueError(f"delay_s must be a multiple of the timestep {self.dt} s in [0, T = {self.T}] s, "
+                             f"got {faults.delay_s}")
+        self._nd = nd
 
-        self.model = m = compile_model(params)
+        root = build_mjcf(params)
+        faults.edit_mjcf(root)
+        self.model = m = mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
         self.data = d = mujoco.MjData(m)
         self._qr = int(m.jnt_qposadr[m.joint("right_wheel").id])
         self._ql = int(m.jnt_qposadr[m.joint("left_wheel").id])
@@ -90,6 +152,16 @@ class MujocoPlant:
         # counts with its nominal gear, r and l.
         self._k_count = params.motor.gear * loop.counts_per_rev / TWO_PI
         self._cpw = loop.counts_per_wheel_rad
+        # battery sag: a per-sample scale of the motors' voltage gain (the command is a PWM duty
+        # of the controller's nominal v_max); written only when the fault is on
+        self._battery = faults.battery_faulty
+        self._ar = m.actuator("right_motor").id
+        self._al = m.actuator("left_motor").id
+        self._gain_r = float(m.actuator_gainprm[self._ar, 0])
+        self._gain_l = float(m.actuator_gainprm[self._al, 0])
+        self._batt_scale = 1.0
+        self._enc_on = faults.encoder_faulty
+        self._zeros = [0.0] * (self.n + 1)
         self._settle()
         self._rows = -(-self.n // trace_every)
         self._qbuf = np.empty((self._rows, m.nq))
@@ -132,8 +204,20 @@ class MujocoPlant:
         d.qpos[self._ql] = 0.0
         mujoco.mj_forward(m, d)
         # inner-loop state
-        cr = math.floor(self._qpos[self._qr] * self._k_count)
-        cl = math.floor(self._qpos[self._ql] * self._k_count)
+        xr = self._qpos[self._qr] * self._k_count
+        xl = self._qpos[self._ql] * self._k_count
+        cr, cl = math.floor(xr), math.floor(xl)
+        f = self.faults
+        self._prev_sp = (0.0, 0.0, 0.0, 0.0)  # (sp_r, sp_l, ff_r, ff_l) in force before the delay
+        if self._enc_on:
+            # one stream per random fault, restarted at every reset: a run is a function of seed
+            s_noise, s_miss_r, s_miss_l = np.random.SeedSequence(f.seed).spawn(3)
+            self._noise_rng = np.random.default_rng(s_noise)
+            self._enc_r = _FaultyEncoder(f.missed_count_prob, np.random.default_rng(s_miss_r), cr)
+            self._enc_l = _FaultyEncoder(f.missed_count_prob, np.random.default_rng(s_miss_l), cl)
+            self._noise_carry = self._draw_noise(1)
+            cr = self._enc_r.read(xr, self._noise_carry[0][0])
+            cl = self._enc_l.read(xl, self._noise_carry[1][0])
         W = self.loop.speed_window
         self._ring_r = [cr] * W
         self._ring_l = [cl] * W
@@ -157,8 +241,33 @@ class MujocoPlant:
         sp_r, sp_l = lp.setpoints(u1, u2)
         ff_r = feedforward_voltage(sp_r, motor, lp.friction_compensation)
         ff_l = feedforward_voltage(sp_l, motor, lp.friction_compensation)
+        n = self.n
+        # segments of the sample: (setpoints, feed-forward, first tick, end tick); with an
+        # actuation delay the previous sample's act for the first nd ticks
+        new_sp = (sp_r, sp_l, ff_r, ff_l)
+        nd = self._nd
+        if nd:
+            segments = ((*self._prev_sp, 0, nd), (*new_sp, nd, n))
+        else:
+            segments = ((*new_sp, 0, n),)
+        self._prev_sp = new_sp
 
         m, d = self.model, self.data
+        t0 = d.time
+        if self._battery:
+            s_b = self.faults.battery_v(t0 + 0.5 * self.T) / motor.v_max
+            m.actuator_gainprm[self._ar, 0] = self._gain_r * s_b
+            m.actuator_gainprm[self._al, 0] = self._gain_l * s_b
+            self._batt_scale = s_b
+        enc = self._enc_on
+        if enc:
+            nz = self._draw_noise(n)
+            nz_r = [self._noise_carry[0][0]] + nz[0]
+            nz_l = [self._noise_carry[1][0]] + nz[1]
+            self._noise_carry = ([nz_r[n]], [nz_l[n]])
+            enc_r, enc_l = self._enc_r.read, self._enc_l.read
+        else:
+            nz_r = nz_l = self._zeros
         step = mujoco.mj_step
         qp, ctrl = self._qpos, self._ctrl
         qr, ql, cr_i, cl_i = self._qr, self._ql, self._cr, self._cl
@@ -182,96 +291,104 @@ class MujocoPlant:
         qflat, vbuf_r, vbuf_l = self._qflat, self._vbuf_r, self._vbuf_l
         nq = m.nq
         off = 0
-        t0 = d.time
         sum_vr = sum_vl = 0.0
         nsat = 0
         row = 0
         cnt = 0
 
-        for _ in range(self.n):
-            # encoders: quantised motor-shaft angle of the current state
-            cr = floor(qp[qr] * kc)
-            cl = floor(qp[ql] * kc)
-            # wheel speed from counts over the window
-            wr = (cr - ring_r[j]) * k_speed
-            wl = (cl - ring_l[j]) * k_speed
-            ring_r[j] = cr
-            ring_l[j] = cl
-            j += 1
-            if j == W:
-                j = 0
-            # PID + feed-forward, conditional-integration anti-windup, saturation
-            sat = False
-            er = sp_r - wr
-            ir_new = ir + kidt * er if -band < er < band else ir
-            vr = ff_r + kp * er + ir_new - kd_dt * (wr - pwr)
-            pwr = wr
-            if vr > vmax:
-                vr = vmax
-                sat = True
-                if er <= 0.0:
-                    ir = ir_new
-            elif vr < vmin:
-                vr = vmin
-                sat = True
-                if er >= 0.0:
-                    ir = ir_new
-            else:
-                ir = ir_new
-            el = sp_l - wl
-            il_new = il + kidt * el if -band < el < band else il
-            vl = ff_l + kp * el + il_new - kd_dt * (wl - pwl)
-            pwl = wl
-            if vl > vmax:
-                vl = vmax
-                sat = True
-                if el <= 0.0:
-                    il = il_new
-            elif vl < vmin:
-                vl = vmin
-                sat = True
-                if el >= 0.0:
-                    il = il_new
-            else:
-                il = il_new
-            # odometry: exact arc per increment
-            dr = cr - pcr
-            dl = cl - pcl
-            if dr or dl:
-                ds = ks * (dr + dl)
-                diff = dr - dl
-                if diff:
-                    h = 0.5 * kth * diff
-                    ds *= sin(h) / h
-                    g = oth + h
-                    ox += ds * cos(g)
-                    oy += ds * sin(g)
-                    oth += h + h
+        for sp_r, sp_l, ff_r, ff_l, i0, i1 in segments:
+            for i in range(i0, i1):
+                # encoders: quantised motor-shaft angle of the current state
+                if enc:
+                    cr = enc_r(qp[qr] * kc, nz_r[i])
+                    cl = enc_l(qp[ql] * kc, nz_l[i])
                 else:
-                    ox += ds * cos(oth)
-                    oy += ds * sin(oth)
-                pcr = cr
-                pcl = cl
-            ctrl[cr_i] = vr
-            ctrl[cl_i] = vl
-            step(m, d)
-            sum_vr += vr
-            sum_vl += vl
-            if sat:
-                nsat += 1
-            cnt += 1
-            if cnt == every:
-                cnt = 0
-                qflat[off:off + nq] = qp  # memoryview slice copy: ~1/3 of a numpy row store
-                off += nq
-                vbuf_r[row] = vr
-                vbuf_l[row] = vl
-                row += 1
+                    cr = floor(qp[qr] * kc)
+                    cl = floor(qp[ql] * kc)
+                # wheel speed from counts over the window
+                wr = (cr - ring_r[j]) * k_speed
+                wl = (cl - ring_l[j]) * k_speed
+                ring_r[j] = cr
+                ring_l[j] = cl
+                j += 1
+                if j == W:
+                    j = 0
+                # PID + feed-forward, conditional-integration anti-windup, saturation
+                sat = False
+                er = sp_r - wr
+                ir_new = ir + kidt * er if -band < er < band else ir
+                vr = ff_r + kp * er + ir_new - kd_dt * (wr - pwr)
+                pwr = wr
+                if vr > vmax:
+                    vr = vmax
+                    sat = True
+                    if er <= 0.0:
+                        ir = ir_new
+                elif vr < vmin:
+                    vr = vmin
+                    sat = True
+                    if er >= 0.0:
+                        ir = ir_new
+                else:
+                    ir = ir_new
+                el = sp_l - wl
+                il_new = il + kidt * el if -band < el < band else il
+                vl = ff_l + kp * el + il_new - kd_dt * (wl - pwl)
+                pwl = wl
+                if vl > vmax:
+                    vl = vmax
+                    sat = True
+                    if el <= 0.0:
+                        il = il_new
+                elif vl < vmin:
+                    vl = vmin
+                    sat = True
+                    if el >= 0.0:
+                        il = il_new
+                else:
+                    il = il_new
+                # odometry: exact arc per increment
+                dr = cr - pcr
+                dl = cl - pcl
+                if dr or dl:
+                    ds = ks * (dr + dl)
+                    diff = dr - dl
+                    if diff:
+                        h = 0.5 * kth * diff
+                        ds *= sin(h) / h
+                        g = oth + h
+                        ox += ds * cos(g)
+                        oy += ds * sin(g)
+                        oth += h + h
+                    else:
+                        ox += ds * cos(oth)
+                        oy += ds * sin(oth)
+                    pcr = cr
+                    pcl = cl
+                ctrl[cr_i] = vr
+                ctrl[cl_i] = vl
+                step(m, d)
+                sum_vr += vr
+                sum_vl += vl
+                if sat:
+                    nsat += 1
+                cnt += 1
+                if cnt == every:
+                    cnt = 0
+                    qflat[off:off + nq] = qp  # memoryview slice copy: ~1/3 of a numpy row store
+                    off += nq
+                    vbuf_r[row] = vr
+                    vbuf_l[row] = vl
+                    row += 1
 
         # the sample instant at the end of the hold: one more encoder read for odometry (the
         # next hold's first tick reads the same counts, so its increment is zero)
-        cr = floor(qp[qr] * kc)
-        cl = floor(qp[ql] * kc)
+        if enc:
+            cr = enc_r(qp[qr] * kc, nz_r[n])
+            cl = enc_l(qp[ql] * kc, nz_l[n])
+        else:
+            cr = floor(qp[qr] * kc)
+            cl = floor(qp[ql] * kc)
         dr = cr - pcr
         dl = cl - pcl
         if dr or dl:
@@ -294,8 +411,11 @@ class MujocoPlant:
 
         trace = self._make_trace(t0, row)
         self._theta_true = float(trace[-1, 3])
-        n = self.n
         T = self.T
+        if self._battery:  # the trace and extras hold the applied voltage
+            trace[:, 6:8] *= self._batt_scale
+            sum_vr *= self._batt_scale
+            sum_vl *= self._batt_scale
         omega_r = (cr - c0r) / (self._cpw * T)
         omega_l = (cl - c0l) / (self._cpw * T)
         r, l = lp.wheel_radius, lp.half_axle
@@ -310,6 +430,14 @@ class MujocoPlant:
         }
         true = np.array([trace[-1, 1], trace[-1, 2], trace[-1, 3]])
         return Hold(measured=np.array([ox, oy, oth]), true=true, extras=extras, trace=trace)
+
+    def _draw_noise(self, k: int) -> tuple[list[float], list[float]]:
+        """k encoder-noise values per wheel (counts), in one vectorised call."""
+        sigma = self.faults.encoder_noise_counts
+        if sigma == 0:
+            return [0.0] * k, [0.0] * k
+        a = self._noise_rng.normal(0.0, sigma, size=(2, k))
+        return a[0].tolist(), a[1].tolist()
 
     # -- after the hot loop ----------------------------------------------------------------
     def _warning_count(self) -> int:
@@ -369,7 +497,9 @@ class MujocoPlant:
             "ticks_per_sample": self.n,
             "trace": f"true motion every {self.trace_every} physics tick(s) "
                      f"({1000 * self.dt * self.trace_every:g} ms)",
-            "model": self.params.as_dict(),
+            "model": self.params.as_dict(),  # the simulated robot, faults applied
+            "faults": self.faults.as_dict(),
+            "slip_patch": self.faults.describe_patch(),
             "inner_loop": self.loop.as_dict(),
             "rest_height": self._rest_z,
             "controller_sees": "odometry from quantised encoder counts",
