@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
 from dwmr import robot_geometry as geo
 from dwmr.runlog import RunLog
@@ -80,6 +81,11 @@ def fig5_path(path: Path, log: RunLog) -> Path:
             ax.plot(poly[:, 0], poly[:, 1], color=COLORS["robot"], lw=0.8,
                     label=f"robot every {geo.SNAPSHOT_PERIOD:g} s" if i == 0 and j == 0 else None)
         ax.annotate(f"{t:g} s", (x, y), xytext=(6, -12), textcoords="offset points", fontsize=7, color="0.3")
+    patch = geo.slip_patch(log)
+    if patch is not None:
+        x, y, hx, hy, mu = patch
+        ax.add_patch(Rectangle((x - hx, y - hy), 2 * hx, 2 * hy, color="gold", alpha=0.4,
+                               label=f"slip patch (friction {mu:g})"))
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x1 [m]")
     ax.set_ylabel("x2 [m]")

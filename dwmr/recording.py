@@ -15,6 +15,7 @@ Entity paths (stable: tests and users rely on them)
                             decimated to <= 5000 points, else x1_true, x2_true at the samples)
     floor/odometry          static LineStrips3D, the measured pose the controller used (x1, x2)
     floor/snapshots         static LineStrips3D, the robot's outline every 7 s (as in Fig. 5)
+    floor/slip_patch        static Boxes3D, the low-friction patch of a run with that fault
     floor/reference_pose    Points3D over time, the reference position at each sample
     floor/robot             Transform3D over time, the true pose (the trace, at most ROBOT_RATE_HZ,
                             when present, else the samples); its children are static geometry:
@@ -253,6 +254,12 @@ def _log_floor(rec: rr.RecordingStream, log: RunLog) -> None:
     ]
     if snaps:
         rec.log("floor/snapshots", rr.LineStrips3D(snaps, colors=0x404040A0, radii=0.004), static=True)
+    patch = geo.slip_patch(log)
+    if patch is not None:
+        x, y, hx, hy, mu = patch
+        rec.log("floor/slip_patch", rr.Boxes3D(centers=[[x, y, 0.0]], half_sizes=[[hx, hy, 0.0005]],
+                                              colors=0xE6C84C80, labels=f"slip patch, friction {mu:g}"),
+                static=True)
 
     # The robot: static geometry under a moving frame.
     length, width, height = geo.BODY_SIZE

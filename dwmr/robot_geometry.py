@@ -72,3 +72,9 @@ def snapshot_poses(log, period: float = SNAPSHOT_PERIOD) -> np.ndarray:
     return np.column_stack(
         [times, np.interp(times, t, x1), np.interp(times, t, x2), np.interp(times, t, th)]
     )
+
+
+def slip_patch(log) -> tuple[float, float, float, float, float] | None:
+    """The run's low-friction patch (x, y, half_size_x, half_size_y, friction), if it has one."""
+    patch = (log.config.get("faults") or {}).get("slip_patch")
+    return None if patch is None else tuple(float(v) for v in patch)

@@ -153,3 +153,13 @@ def test_default_blueprint_has_the_paper_layout(rrd):
     ]
     for fig in ("Fig. 5", "Fig. 6", "Fig. 7", "Fig. 8", "Fig. 9"):
         assert any(n.startswith(fig) for n in names), fig
+
+
+def test_slip_patch_is_drawn_on_the_floor_plan(tmp_path, synthetic_log):
+    synthetic_log.config["faults"] = {"slip_patch": [1.0, 0.5, 0.25, 0.2, 0.1]}
+    path = tmp_path / "patch.rrd"
+    write_rrd(path, synthetic_log)
+    centers = static(path, "/floor/slip_patch", "Boxes3D:centers")[0]
+    half = static(path, "/floor/slip_patch", "Boxes3D:half_sizes")[0]
+    np.testing.assert_allclose(np.ravel(centers)[:2], [1.0, 0.5])
+    np.testing.assert_allclose(np.ravel(half)[:2], [0.25, 0.2])
