@@ -82,3 +82,28 @@ class KinematicPlant:
 
     def describe(self) -> dict:
         return {"plant": self.name, "model": self.model}
+
+
+class SensorDropout:
+    """A plant whose measured pose is lost (non-finite) from sample `at` on: an injected fault
+    that the controller must meet as a clear failure, not a NaN carried forward."""
+
+    def __init__(self, plant: Plant, at: int):
+        if not (isinstance(at, int) and at >= 1):
+            raise ValueError(f"sensor_dropout must be a sample index >= 1, got {at!r}")
+        self._plant, self._at, self._k = plant, at, 0
+        self.name, self.T, self.trace_columns = plant.name, plant.T, plant.trace_columns
+
+    def reset(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        self._k = 0
+        return self._plant.reset(pose)
+
+    def hold(self, u1: float, u2: float) -> Hold:
+        hold = self._plant.hold(u1, u2)
+        self._k += 1
+        if self._k < self._at:
+            return hold
+        return Hold(measured=np.full(3, np.nan), true=hold.true, extras=hold.extras, trace=hold.trace)
+
+    def describe(self) -> dict:
+        return {**self._plant.describe(), "sensor_dropout": self._at}

@@ -31,6 +31,7 @@ class RunSpec:
     poles: Poles = field(default_factory=lambda: PAPER_POLES)
     init_error: tuple[float, float, float] = (0.0, 0.0, 0.0)
     plant_options: dict = field(default_factory=dict)
+    sensor_dropout: int | None = None  # sample from which the measured pose is lost (a test fault)
 
     def __post_init__(self) -> None:
         if self.path not in PATHS:
@@ -60,10 +61,15 @@ def build(spec: RunSpec):
         from dwmr.plant import KinematicPlant
 
         plant = KinematicPlant(spec.T, **spec.plant_options)
-    else:
-        from dwmr.prototype.plant import MujocoPlant  # MuJoCo is loaded only when asked for
+    else:  # MuJoCo is loaded only when asked for; its options are faults (dwmr.prototype.faults)
+        from dwmr.prototype.faults import Faults
+        from dwmr.prototype.plant import MujocoPlant
 
-        plant = MujocoPlant(spec.T, **spec.plant_options)
+        plant = MujocoPlant(spec.T, faults=Faults.from_dict(spec.plant_options))
+    if spec.sensor_dropout is not None:
+        from dwmr.plant import SensorDropout
+
+        plant = SensorDropout(plant, spec.sensor_dropout)
     if spec.controller == "exact":
         from dwmr.laws import CommutedController
 

@@ -1,0 +1,185 @@
+"""The robustness study: which faults of a real prototype each design survives, on MuJoCo.
+
+    python experiments/robustness.py --out DIR [--quick] [--workers N] [--backend ray [--address A]]
+
+For each fault at several levels and, where the fault has a random side, many seeds, it runs the
+paper's experiment setup (T = 0.5 s, eps = 0.05) on the paper path and the figure-eight with the
+paper's controller and the sampling study's baselines. A seed draws the fault's realisation: the
+encoder noise and missed counts, which wheel is larger and by how much within the level, the
+axle's sign, where the slip patch lies on the path, where the payload sits. Faults without a
+random side (floor friction, delay, battery sag, castor friction) run once per level.
+Writes DIR/runs (one run directory each), DIR/results.csv, DIR/results.md (median, 95th
+percentile and maximum true position error, failure rate) and DIR/fault_<name>.png.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from dwmr.references import make_reference
+from dwmr.spec import CONTROLLERS, RunSpec
+from dwmr.sweep import BACKENDS, sweep, write_table
+
+T = 0.5
+PATCH_HALF = 0.25  # m: a 0.5 m x 0.5 m low-friction patch
+
+
+def _patch_on_path(path: str, rng: np.random.Generator, friction: float) -> dict:
+    """A slip patch centred on a random point of the reference path."""
+    poses = make_reference(path, T).poses
+    x, y = poses[rng.integers(len(poses) // 10, len(poses) - len(poses) // 10), :2]
+    return {"slip_patch": [float(x), float(y), PATCH_HALF, PATCH_HALF, friction]}
+
+
+# name -> (unit, levels, realisation(level, path, rng) -> Faults fields, random?)
+FAULTS: dict[str, tuple[str, list, Callable, bool]] = {
+    "encoder_noise": ("counts (std)", [0.5, 2.0, 5.0],
+                      lambda v, p, rng: {"encoder_noise_counts": v}, True),
+    "missed_counts": ("probability", [0.001, 0.01, 0.05],
+                      lambda v, p, rng: {"missed_count_prob": v}, True),
+    "wheel_radius": ("max |scale - 1|", [0.01, 0.02, 0.04],
+                     lambda v, p, rng: dict(zip(("radius_right_scale", "radius_left_scale"),
+                                                (1 + rng.uniform(-v, v, 2)).tolist())), True),
+    "axle_length": ("|scale - 1|", [0.01, 0.02, 0.04],
+                    lambda v, p, rng: {"axle_scale": 1 + float(rng.choice([-v, v]))}, True),
+    "slip_patch": ("patch friction", [0.3, 0.1, 0.05],
+                   lambda v, p, rng: _patch_on_path(p, rng, v), True),
+    "payload": ("kg", [2.0, 5.0, 10.0],
+                lambda v, p, rng: {"payload_mass": v,
+                                   "payload_pos": [float(rng.uniform(-0.12, 0.12)),
+                                                   float(rng.uniform(-0.08, 0.08)), 0.17]}, True),
+    "floor_friction": ("coefficient", [0.5, 0.2, 0.1],
+                       lambda v, p, rng: {"floor_friction": v}, False),
+    "delay": ("s", [0.001, 0.01, 0.05, 0.1, 0.25, 0.5],
+              lambda v, p, rng: {"delay_s": v}, False),
+    "battery_sag": ("end voltage, V (from 12 V over 70 s)", [11.0, 10.5, 9.0],
+                    lambda v, p, rng: {"battery_end_v": v, "battery_sag_s": 70.0}, False),
+    "castor_friction": ("coefficient", [0.05, 0.1, 0.3],
+                        lambda v, p, rng: {"castor_friction": v}, False),
+}
+FULL = dict(paths=("paper", "figure8"), controllers=CONTROLLERS, seeds=8, faults=tuple(FAULTS), levels=None)
+QUICK = dict(paths=("paper",), controllers=("exact", "kanayama"), seeds=2, faults=("encoder_noise", "delay"),
+             levels=2)
+
+
+def grid(axes: dict) -> list[tuple[dict, RunSpec]]:
+    """(labels, spec) for every run: the nominal once per path and controller, then the faults."""
+    out = []
+    for path in axes["paths"]:
+        for c in axes["controllers"]:
+            out.append(({"fault": "none", "level": 0.0, "seed": 0}, RunSpec(path=path, controller=c, T=T)))
+            for name in axes["faults"]:
+                unit, levels, realise, random = FAULTS[name]
+                for level in levels[: axes["levels"]]:
+                    for seed in range(axes["seeds"] if random else 1):
+                        rng = np.random.default_rng([seed, levels.index(level), list(FAULTS).index(name)])
+                        opts = {**realise(level, path, rng), "seed": seed}
+                        out.append(({"fault": name, "level": level, "seed": seed},
+                                    RunSpec(path=path, controller=c, T=T, plant_options=opts)))
+    return out
+
+
+def summarise(rows: list[dict]) -> list[dict]:
+    """Per fault, level, path and controller: error quantiles over seeds, and the failure rate."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["fault"], r["level"], r["path"], r["controller"]), []).append(r)
+    out = []
+    for (fault, level, path, c), rs in groups.items():
+        ok = np.array([r["max_position_error_true"] for r in rs if not r["failure"]], dtype=float)
+        out.append({"fault": fault, "level": level, "path": path, "controller": c, "runs": len(rs),
+                    "failure_rate": 1 - len(ok) / len(rs),
+                    "median": float(np.median(ok)) if len(ok) else float("nan"),
+                    "p95": float(np.percentile(ok, 95)) if len(ok) else float("nan"),
+                    "max": float(ok.max()) if len(ok) else float("nan")})
+    return out
+
+
+def markdown(summary: list[dict]) -> str:
+    lines = ["# Robustness study", "",
+             f"MuJoCo plant, T = {T} s, eps = 0.05. True position error at the samples, in mm, over seeds.", ""]
+    for fault in dict.fromkeys(s["fault"] for s in summary):
+        unit = FAULTS[fault][0] if fault in FAULTS else ""
+        lines += [f"## {fault}" + (f" ({unit})" if unit else ""), "",
+                  "| path | controller | level | runs | median | p95 | max | failed |", "|---" * 8 + "|"]
+        for s in (s for s in summary if s["fault"] == fault):
+            lines.append(f"| {s['path']} | {s['controller']} | {s['level']:g} | {s['runs']} | "
+                         f"{1000 * s['median']:.3g} | {1000 * s['p95']:.3g} | {1000 * s['max']:.3g} | "
+                         f"{100 * s['failure_rate']:.0f} % |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def plot(summary: list[dict], out: Path) -> list[Path]:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    paths = sorted({s["path"] for s in summary})
+    written = []
+    for fault in (f for f in dict.fromkeys(s["fault"] for s in summary) if f != "none"):
+        fig = Figure(figsize=(4.5 * len(paths), 3.6))
+        FigureCanvasAgg(fig)
+        for i, path in enumerate(paths):
+            ax = fig.add_subplot(1, len(paths), i + 1)
+            for j, c in enumerate(dict.fromkeys(s["controller"] for s in summary)):
+                nominal = [s for s in summary if s["fault"] == "none" and s["path"] == path and s["controller"] == c]
+                pts = sorted(nominal + [s for s in summary if s["fault"] == fault and s["path"] == path
+                                        and s["controller"] == c], key=lambda s: s["level"])
+                lv = [s["level"] for s in pts]
+                ax.plot(lv, [1000 * s["median"] for s in pts], marker="o", color=f"C{j}", label=f"{c} median")
+                ax.fill_between(lv, [1000 * s["median"] for s in pts], [1000 * s["p95"] for s in pts],
+                                color=f"C{j}", alpha=0.15)
+                for s in pts:
+                    if s["failure_rate"] > 0:
+                        ax.annotate(f"{100 * s['failure_rate']:.0f}% failed", (s["level"], 1000 * s["median"]),
+                                    fontsize=6, color=f"C{j}")
+            ax.set_yscale("log")
+            ax.set_xlabel(f"{fault} level [{FAULTS[fault][0]}]")
+            ax.set_ylabel("true position error [mm] (median, band to p95)")
+            ax.set_title(f"{path} path", fontsize=9)
+            ax.grid(True, which="both", lw=0.3)
+        fig.axes[0].legend(fontsize=7)
+        fig.suptitle(f"Robustness to {fault.replace('_', ' ')}", fontsize=10)
+        fig.tight_layout()
+        path_png = out / f"fault_{fault}.png"
+        fig.savefig(path_png, dpi=110)
+        written.append(path_png)
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", type=Path, default=Path("runs/robustness"), help="study folder")
+    p.add_argument("--quick", action="store_true", help="a small grid (paper path, two faults, two seeds)")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--backend", choices=BACKENDS, default="process", help="process (default) or ray")
+    p.add_argument("--address", default=None, help="with --backend ray: an existing cluster's address")
+    args = p.parse_args(argv)
+    labelled = grid(QUICK if args.quick else FULL)
+    try:
+        rows = sweep([s for _, s in labelled], args.out / "runs", workers=args.workers, backend=args.backend,
+                     address=args.address, progress=sys.stderr.isatty())
+    except ValueError as exc:
+        print(f"robustness.py: error: {exc}", file=sys.stderr)
+        return 2
+    rows = [{**labels, **row} for (labels, _), row in zip(labelled, rows)]
+    write_table(rows, args.out / "results.csv")
+    summary = summarise(rows)
+    with open(args.out / "summary.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(summary[0]))
+        w.writeheader()
+        w.writerows(summary)
+    (args.out / "results.md").write_text(markdown(summary))
+    figs = plot(summary, args.out)
+    failed = sum(1 for r in rows if r["failure"])
+    print(f"{len(rows)} runs ({failed} failed): {args.out / 'results.md'}, {len(figs)} figures")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

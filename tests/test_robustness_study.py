@@ -1,0 +1,71 @@
+"""The robustness study and the sweep under failure and interruption."""
+import csv
+import importlib.util
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from dwmr.spec import RunSpec, simulate
+from dwmr.sweep import sweep
+
+STUDY = Path(__file__).resolve().parents[1] / "experiments" / "robustness.py"
+
+
+def read_rows(path):
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+def load_study():
+    spec = importlib.util.spec_from_file_location("robustness", STUDY)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_an_injected_failure_ends_the_run_cleanly_with_its_data(tmp_path):
+    log = simulate(RunSpec(path="paper", plant="kinematic", sensor_dropout=10))
+    assert log.failure == "sample 10: non-finite measured pose (nan, nan, nan)"
+    assert log.samples == 10 and log.events[-1].kind == "failure"
+    rows = sweep([RunSpec(sensor_dropout=10), RunSpec(path="circle")], tmp_path, workers=2, progress=False)
+    assert rows[0]["failure"].startswith("sample 10: non-finite") and rows[0]["samples"] == 10
+    assert rows[1]["failure"] == "" and rows[1]["samples"] > 10  # the study went on
+    run_dir = tmp_path / rows[0]["run"]
+    assert (run_dir / "signals.csv").read_text().count("\n") == 11  # header + the 10 samples kept
+    assert (run_dir / "run.rrd").exists() is False  # sweeps record no rrd unless asked
+
+
+def test_the_quick_study_writes_its_tables_and_figures(tmp_path):
+    study = load_study()
+    assert study.main(["--out", str(tmp_path), "--quick", "--workers", "2"]) == 0
+    rows = read_rows(tmp_path / "results.csv")
+    assert len(rows) == len(study.grid(study.QUICK))
+    assert {"fault", "level", "seed", "max_position_error_true", "failure"} <= set(rows[0])
+    md = (tmp_path / "results.md").read_text()
+    assert "## encoder_noise" in md and "## delay" in md and "| median | p95 | max | failed |" in md
+    for fault in study.QUICK["faults"]:
+        assert (tmp_path / f"fault_{fault}.png").stat().st_size > 10_000
+    # seeds draw different realisations of a random fault, one run per level for the others
+    noise = [r for r in rows if r["fault"] == "encoder_noise" and r["controller"] == "exact" and r["level"] == "0.5"]
+    assert len(noise) == study.QUICK["seeds"] and len({r["max_position_error_true"] for r in noise}) == 2
+
+
+def test_a_killed_sweep_restarts_without_recomputing_finished_runs(tmp_path):
+    cmd = [sys.executable, str(STUDY), "--out", str(tmp_path), "--quick", "--workers", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    runs = tmp_path / "runs"
+    deadline = time.monotonic() + 120
+    while len(list(runs.glob("*/metrics.json"))) < 3 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    finished = {p: p.stat().st_mtime_ns for p in runs.glob("*/metrics.json")}
+    assert len(finished) >= 3
+    assert subprocess.run(cmd, capture_output=True).returncode == 0
+    after = {p: p.stat().st_mtime_ns for p in runs.glob("*/metrics.json")}
+    assert all(after[p] == t for p, t in finished.items())  # nothing finished was recomputed
+    assert not list(runs.glob(".*"))  # no half-written run is left behind
+    assert len(read_rows(tmp_path / "results.csv")) == len(load_study().grid(load_study().QUICK))
