@@ -1,9 +1,10 @@
 """The MuJoCo prototype plant: physics + inner loop + encoders + odometry behind `dwmr.plant.Plant`.
 
 `hold(u1, u2)` turns (u1, u2) into wheel-speed setpoints with the controller's nominal r and l,
-then runs T / timestep ticks; each tick reads the encoders (quantised motor-shaft angle of the
-current state), updates the speed estimates, the PIDs and the odometry, writes the two voltages
-and calls `mujoco.mj_step` once. The loop body is the arithmetic of `inner_loop.py` and
+then runs T / timestep ticks; each tick computes the PIDs from the latest speed estimates, writes
+the two voltages, calls `mujoco.mj_step` once, then reads the encoders of the new state
+(quantised motor-shaft angle) and updates the speed estimates and the odometry, so that the
+last tick's read is the sample instant's. The loop body is the arithmetic of `inner_loop.py` and
 `odometry.py` inlined on plain floats (tests/test_inner_loop.py replays it through those classes).
 
 Faults (`dwmr.prototype.faults.Faults`, all off by default) change the model before it is
@@ -161,7 +162,7 @@ class MujocoPlant:
         self._gain_l = float(m.actuator_gainprm[self._al, 0])
         self._batt_scale = 1.0
         self._enc_on = faults.encoder_faulty
-        self._zeros = [0.0] * (self.n + 1)
+        self._zeros = [0.0] * self.n
         self._settle()
         self._rows = -(-self.n // trace_every)
         self._qbuf = np.empty((self._rows, m.nq))
@@ -215,13 +216,15 @@ class MujocoPlant:
             self._noise_rng = np.random.default_rng(s_noise)
             self._enc_r = _FaultyEncoder(f.missed_count_prob, np.random.default_rng(s_miss_r), cr)
             self._enc_l = _FaultyEncoder(f.missed_count_prob, np.random.default_rng(s_miss_l), cl)
-            self._noise_carry = self._draw_noise(1)
-            cr = self._enc_r.read(xr, self._noise_carry[0][0])
-            cl = self._enc_l.read(xl, self._noise_carry[1][0])
+            (nr,), (nl,) = self._draw_noise(1)
+            cr = self._enc_r.read(xr, nr)
+            cl = self._enc_l.read(xl, nl)
+        # the read at the start is the first entry of the speed window (speed estimate 0)
         W = self.loop.speed_window
         self._ring_r = [cr] * W
         self._ring_l = [cl] * W
-        self._j = 0
+        self._j = 1 % W
+        self._wr = self._wl = 0.0
         self._prev_cr, self._prev_cl = cr, cl
         self._int_r = self._int_l = 0.0
         self._pw_r = self._pw_l = 0.0
@@ -261,10 +264,7 @@ class MujocoPlant:
             self._batt_scale = s_b
         enc = self._enc_on
         if enc:
-            nz = self._draw_noise(n)
-            nz_r = [self._noise_carry[0][0]] + nz[0]
-            nz_l = [self._noise_carry[1][0]] + nz[1]
-            self._noise_carry = ([nz_r[n]], [nz_l[n]])
+            nz_r, nz_l = self._draw_noise(n)
             enc_r, enc_l = self._enc_r.read, self._enc_l.read
         else:
             nz_r = nz_l = self._zeros
@@ -286,6 +286,7 @@ class MujocoPlant:
         pcr, pcl = self._prev_cr, self._prev_cl
         c0r, c0l = pcr, pcl
         ir, il, pwr, pwl = self._int_r, self._int_l, self._pw_r, self._pw_l
+        wr, wl = self._wr, self._wl
         ox, oy, oth = self._odo
         every = self.trace_every
         qflat, vbuf_r, vbuf_l = self._qflat, self._vbuf_r, self._vbuf_l
@@ -296,23 +297,11 @@ class MujocoPlant:
         row = 0
         cnt = 0
 
+        # Each tick: PID on the latest speed estimate -> voltages -> one physics step -> read the
+        # encoders of the new state (speed estimate, odometry). The last tick's read is the
+        # sample instant's, so the odometry returned is that of the end of the hold.
         for sp_r, sp_l, ff_r, ff_l, i0, i1 in segments:
             for i in range(i0, i1):
-                # encoders: quantised motor-shaft angle of the current state
-                if enc:
-                    cr = enc_r(qp[qr] * kc, nz_r[i])
-                    cl = enc_l(qp[ql] * kc, nz_l[i])
-                else:
-                    cr = floor(qp[qr] * kc)
-                    cl = floor(qp[ql] * kc)
-                # wheel speed from counts over the window
-                wr = (cr - ring_r[j]) * k_speed
-                wl = (cl - ring_l[j]) * k_speed
-                ring_r[j] = cr
-                ring_l[j] = cl
-                j += 1
-                if j == W:
-                    j = 0
                 # PID + feed-forward, conditional-integration anti-windup, saturation
                 sat = False
                 er = sp_r - wr
@@ -347,6 +336,36 @@ class MujocoPlant:
                         il = il_new
                 else:
                     il = il_new
+                ctrl[cr_i] = vr
+                ctrl[cl_i] = vl
+                step(m, d)
+                sum_vr += vr
+                sum_vl += vl
+                if sat:
+                    nsat += 1
+                cnt += 1
+                if cnt == every:
+                    cnt = 0
+                    qflat[off:off + nq] = qp  # memoryview slice copy: ~1/3 of a numpy row store
+                    off += nq
+                    vbuf_r[row] = vr
+                    vbuf_l[row] = vl
+                    row += 1
+                # encoders: quantised motor-shaft angle of the new state
+                if enc:
+                    cr = enc_r(qp[qr] * kc, nz_r[i])
+                    cl = enc_l(qp[ql] * kc, nz_l[i])
+                else:
+                    cr = floor(qp[qr] * kc)
+                    cl = floor(qp[ql] * kc)
+                # wheel speed from counts over the window
+                wr = (cr - ring_r[j]) * k_speed
+                wl = (cl - ring_l[j]) * k_speed
+                ring_r[j] = cr
+                ring_l[j] = cl
+                j += 1
+                if j == W:
+                    j = 0
                 # odometry: exact arc per increment
                 dr = cr - pcr
                 dl = cl - pcl
@@ -365,48 +384,11 @@ class MujocoPlant:
                         oy += ds * sin(oth)
                     pcr = cr
                     pcl = cl
-                ctrl[cr_i] = vr
-                ctrl[cl_i] = vl
-                step(m, d)
-                sum_vr += vr
-                sum_vl += vl
-                if sat:
-                    nsat += 1
-                cnt += 1
-                if cnt == every:
-                    cnt = 0
-                    qflat[off:off + nq] = qp  # memoryview slice copy: ~1/3 of a numpy row store
-                    off += nq
-                    vbuf_r[row] = vr
-                    vbuf_l[row] = vl
-                    row += 1
 
-        # the sample instant at the end of the hold: one more encoder read for odometry (the
-        # next hold's first tick reads the same counts, so its increment is zero)
-        if enc:
-            cr = enc_r(qp[qr] * kc, nz_r[n])
-            cl = enc_l(qp[ql] * kc, nz_l[n])
-        else:
-            cr = floor(qp[qr] * kc)
-            cl = floor(qp[ql] * kc)
-        dr = cr - pcr
-        dl = cl - pcl
-        if dr or dl:
-            ds = ks * (dr + dl)
-            diff = dr - dl
-            if diff:
-                h = 0.5 * kth * diff
-                ds *= sin(h) / h
-                g = oth + h
-                ox += ds * cos(g)
-                oy += ds * sin(g)
-                oth += h + h
-            else:
-                ox += ds * cos(oth)
-                oy += ds * sin(oth)
-        self._prev_cr, self._prev_cl = cr, cl
+        self._prev_cr, self._prev_cl = pcr, pcl
         self._ring_r, self._ring_l, self._j = ring_r, ring_l, j
         self._int_r, self._int_l, self._pw_r, self._pw_l = ir, il, pwr, pwl
+        self._wr, self._wl = wr, wl
         self._odo = [ox, oy, oth]
 
         trace = self._make_trace(t0, row)
