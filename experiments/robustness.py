@@ -140,11 +140,11 @@ def plot(summary: list[dict], out: Path) -> list[Path]:
                                     fontsize=6, color=f"C{j}")
             ax.set_yscale("log")
             ax.set_xlabel(f"{fault} level [{FAULTS[fault][0]}]")
-            ax.set_ylabel("true position error [mm] (median, band to p95)")
+            ax.set_ylabel("true position error [mm]")
             ax.set_title(f"{path} path", fontsize=9)
             ax.grid(True, which="both", lw=0.3)
         fig.axes[0].legend(fontsize=7)
-        fig.suptitle(f"Robustness to {fault.replace('_', ' ')}", fontsize=10)
+        fig.suptitle(f"Robustness to {fault.replace('_', ' ')} (median over seeds, band to p95)", fontsize=10)
         fig.tight_layout()
         path_png = out / f"fault_{fault}.png"
         fig.savefig(path_png, dpi=110)
