@@ -114,13 +114,19 @@ def fig6_commutation(path: Path, log: RunLog) -> Path:
     return _save(fig, path)
 
 
-def _panels(path: Path, log: RunLog, title: str, rows: list[tuple[str, str, str]]) -> Path:
-    """One panel per (column, y label, colour), against time."""
+def _panels(path: Path, log: RunLog, title: str, rows: list[tuple[str, str, str]],
+            saturation: bool = False) -> Path:
+    """One panel per (column, y label, colour), against time; optionally the saturated samples."""
+    s = log.signals
     t = _time(log)
+    sat = np.asarray(s["sat"]) > 0 if saturation and "sat" in s else np.zeros(len(t), dtype=bool)
     fig = _new_figure((8.0, 2.3 * len(rows) + 0.8))
     axes = fig.subplots(len(rows), 1, sharex=True, squeeze=False)[:, 0]
     for ax, (col, ylabel, color) in zip(axes, rows):
-        ax.plot(t, log.signals[col], color=color, lw=1.1)
+        ax.plot(t, s[col], color=color, lw=1.1)
+        if sat.any():
+            ax.plot(t[sat], np.asarray(s[col])[sat], "x", color="tab:red", ms=4, label="saturated")
+            ax.legend(loc="best", fontsize=8)
         ax.set_ylabel(ylabel)
         ax.grid(True, lw=0.3)
         _mark_failure(ax, log)
@@ -147,22 +153,8 @@ def fig8_voltages(path: Path, log: RunLog) -> Path:
                 ha="center", va="center", fontsize=12, transform=ax.transAxes)
         _suptitle(fig, title, log)
         return _save(fig, path)
-    t = _time(log)
-    fig = _new_figure((8.0, 5.4))
-    axes = fig.subplots(2, 1, sharex=True)
-    for ax, col, label, color in ((axes[0], "v_r", "V_R [V]", "tab:green"), (axes[1], "v_l", "V_L [V]", "tab:purple")):
-        ax.plot(t, s[col], color=color, lw=1.1)
-        ax.set_ylabel(label)
-        ax.grid(True, lw=0.3)
-        if "sat" in s:
-            sat = np.asarray(s["sat"], dtype=bool)
-            if sat.any():
-                ax.plot(t[sat], np.asarray(s[col])[sat], "x", color="tab:red", ms=4, label="saturated")
-                ax.legend(loc="best", fontsize=8)
-        _mark_failure(ax, log)
-    axes[-1].set_xlabel("time [s]")
-    _suptitle(fig, title, log)
-    return _save(fig, path)
+    return _panels(path, log, title, [("v_r", "V_R [V]", "tab:green"), ("v_l", "V_L [V]", "tab:purple")],
+                   saturation=True)
 
 
 def fig9_errors(path: Path, log: RunLog) -> Path:
