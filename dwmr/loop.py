@@ -19,6 +19,8 @@ from dwmr.references import Reference
 from dwmr.runlog import Event, RunLog
 
 POSE = ("x1", "x2", "theta0")
+EMPTY_COLUMNS = ("k", "t", *POSE, "x1_d", "x2_d", "theta0_d", "u1_d", "u2_d", "u1", "u2", "e1", "e2", "e3",
+                 "x1_true", "x2_true", "theta0_true")
 
 
 def run(
@@ -43,6 +45,7 @@ def run(
     wall = time.perf_counter()
     measured, true = plant.reset(reference.poses[0] + error)
     controller.reset(reference, measured)
+    action = None
     try:
         for k in range(reference.last + 1):
             action = controller.act(k, measured)
@@ -64,12 +67,14 @@ def run(
             measured, true = hold.measured, hold.true
             if progress is not None:
                 progress(k)
-    except (ControlFailure, PlantFailure) as exc:
-        failure = str(exc)
+    except (ControlFailure, PlantFailure) as exc:  # both name the sample: "sample k: why"
+        failure = str(exc) if isinstance(exc, ControlFailure) else f"sample {len(rows)}: {exc}"
         events.append(Event(k=len(rows), t=len(rows) * T, kind="failure", message=failure))
     wall = time.perf_counter() - wall
 
-    signals = {name: np.array([r[name] for r in rows]) for name in (rows[0] if rows else {"k": 0})}
+    # a run that failed in its first sample still has every column the controller names
+    names = list(rows[0]) if rows else [*EMPTY_COLUMNS, *(action.columns if action else {})]
+    signals = {name: np.array([r[name] for r in rows]) for name in names}
     log = RunLog(
         config={**(config or {}), **controller.describe(), **plant.describe(), "path": reference.name, "T": T,
                 "init_error": error.tolist(), "reference": reference.geometry},

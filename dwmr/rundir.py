@@ -89,6 +89,8 @@ def check_writable(out: Path) -> Path:
 def write_run_dir(out: Path, log: RunLog, rrd: bool = True, figures: bool = True) -> dict:
     """Write the whole run directory atomically; returns the metrics."""
     out = check_writable(Path(out))
+    if log.samples == 0:  # failed in its first sample: nothing to draw, metrics say why
+        rrd = figures = False
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
         if rrd:

@@ -109,7 +109,7 @@ def summary(metrics: dict, out: Path) -> str:
         f"{metrics['samples']} samples ({metrics['duration_s']:.1f} s simulated in {metrics['wall_s']:.2f} s wall).",
     ]
     if metrics.get("failure"):
-        lines.append(f"The run FAILED at {metrics['failure']}; what was logged until then is kept.")
+        lines.append(f"The run FAILED, {metrics['failure']}; what was logged until then is kept.")
     if err["e1"] is not None:
         lines.append(
             f"Max |e1|, |e2| = {err['e1']:.3g}, {err['e2']:.3g} m, |e3| = {err['e3']:.3g} rad (odometry); "

@@ -69,3 +69,14 @@ def test_a_killed_sweep_restarts_without_recomputing_finished_runs(tmp_path):
     assert all(after[p] == t for p, t in finished.items())  # nothing finished was recomputed
     assert not list(runs.glob(".*"))  # no half-written run is left behind
     assert len(read_rows(tmp_path / "results.csv")) == len(load_study().grid(load_study().QUICK))
+
+
+def test_a_run_failing_in_its_first_sample_keeps_a_run_directory(tmp_path):
+    """A 10 kg payload 12 cm behind the axle tips the robot onto its back (castors only in front)."""
+    from dwmr.spec import execute
+
+    spec = RunSpec(plant_options={"payload_mass": 10.0, "payload_pos": [-0.12, 0.0, 0.17]})
+    m = execute(spec, tmp_path / "run")
+    assert m["failure"].startswith("sample 0: robot left the floor") and m["samples"] == 0
+    header = (tmp_path / "run" / "signals.csv").read_text().strip().split(",")
+    assert {"k", "x1", "law", "w1", "e1", "x1_true"} <= set(header)
