@@ -29,8 +29,13 @@ def test_paper_run_meets_the_targets(paper_run):
     out, m, rows = paper_run
     assert m["plant"] == "mujoco" and m["failure"] is None and m["samples"] == 141
     # Targets of the testbed issue: the true position within 1 cm of the reference at every sample
-    # and |e3| within 0.01 rad. On a perfect plant both are ~1e-14; what is left is the inner
-    # loop's lag at each change of setpoint and the contact's rolling radius, both mm-scale.
+    # and |e3| within 0.01 rad. On a perfect plant both are ~1e-14 (test_tracking). What is left:
+    # (a) the inner loop's lag at each change of setpoint: the sin^2 bells change u1 by at most
+    # 0.2 pi / 40 = 0.016 m/s per sample, and a ~20 ms speed-loop lag loses 0.3 mm of travel per
+    # sample; against the slowest pole acting along the path (0.989 of law w~) that settles to at
+    # most 0.3 / (1 - 0.989) = 29 mm if the loss kept one sign; it changes sign with the
+    # acceleration, which is why the 1 cm target can hold; (b) odometry against truth: 0.067 %
+    # rolling-radius loss over the 6.4 m path = 4 mm, plus quantisation (0.014 mm a count).
     assert m["max_position_error_true"] <= 0.01
     assert m["max_abs_error"]["e3"] <= 0.01
     assert m["max_heading_error_true"] <= 0.01
