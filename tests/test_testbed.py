@@ -92,3 +92,20 @@ def test_the_experiment_script_is_the_default_run():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     assert module.SECTION_5_2 == RunSpec()
+
+
+def test_printed_gains_diverge_on_the_prototype():
+    """Section 5.2's gains used literally (all positive, roots at -1 and near -1): on the MuJoCo
+    prototype, whose inner loop never follows a command exactly, the paper run diverges (xi2
+    grows without bound until the state reaches S~), where the signed gains stay within 1 cm."""
+    from dwmr.gains import PRINTED_GAINS
+    from dwmr.laws import CommutedController
+    from dwmr.loop import run
+    from dwmr.spec import build
+
+    _, plant, reference = build(RunSpec())
+    log = run(CommutedController(0.5, gains=PRINTED_GAINS), plant, reference)
+    s = log.signals
+    error = np.hypot(s["x1_true"] - s["x1_d"], s["x2_true"] - s["x2_d"]).max()
+    assert log.failure is not None or error > 1.0
+    assert np.abs(s["xi2"]).max() > 100.0  # rad/s: far beyond anything the path asks (0.1 rad/s)
