@@ -174,13 +174,21 @@ def _floor_view_eye(log: RunLog) -> rrb.archetypes.EyeControls3D:
     )
 
 
-def _series(name: str, entities: list[str]) -> rrb.TimeSeriesView:
-    return rrb.TimeSeriesView(name=name, origin="/", contents=entities)
+def _whole_run(log: RunLog) -> rrb.archetypes.TimeAxis:
+    """The time axis of every plot spans the whole run, as in the paper's figures (the viewer's
+    default is a window around the time cursor)."""
+    end = float(log.signals["t"][-1]) + log.config.get("T", 0.0) if log.samples else 1.0
+    return rrb.archetypes.TimeAxis(view_range=rr.TimeRange(start=rr.TimeRangeBoundary.absolute(seconds=0.0),
+                                                           end=rr.TimeRangeBoundary.absolute(seconds=end)))
 
 
 def build_blueprint(log: RunLog) -> rrb.Blueprint:
     """The default layout, after Section 5.2: Fig. 5 floor plan, Fig. 6 commutation, Figs. 7-9."""
     have = set(log.signals)
+    axis = _whole_run(log)
+
+    def _series(name: str, entities: list[str]) -> rrb.TimeSeriesView:
+        return rrb.TimeSeriesView(name=name, origin="/", contents=entities, axis_x=axis)
 
     def sig(*names: str) -> list[str]:
         return [f"/signals/{n}" for n in names]
@@ -191,7 +199,8 @@ def build_blueprint(log: RunLog) -> rrb.Blueprint:
         eye_controls=_floor_view_eye(log),
         line_grid=rrb.archetypes.LineGrid3D(visible=True, spacing=0.5),
     )
-    law = rrb.StateTimelineView(name="Fig. 6 commutation between w and w~", origin="/", contents=["/law"])
+    law = rrb.StateTimelineView(name="Fig. 6 commutation between w and w~", origin="/", contents=["/law"],
+                                time_view=axis)
     text = rrb.Tabs(
         rrb.TextLogView(name="Events", origin="/events"),
         rrb.TextDocumentView(name="Config", origin="/config"),
@@ -228,23 +237,25 @@ def build_blueprint(log: RunLog) -> rrb.Blueprint:
 
 
 def _log_floor(rec: rr.RecordingStream, log: RunLog) -> None:
+    # no text labels on the paths or wheels: on the floor plan they pile up on one another; the
+    # entity names say what each line is
     s = log.signals
     rec.log("floor", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     rec.log(
         "floor/reference",
-        rr.LineStrips3D([_path3d(s["x1_d"], s["x2_d"])], colors=REFERENCE_COLOR, radii=0.01, labels="reference"),
+        rr.LineStrips3D([_path3d(s["x1_d"], s["x2_d"])], colors=REFERENCE_COLOR, radii=0.01),
         static=True,
     )
     t_true, x_true, y_true, th_true = geo.true_motion(log)
     idx = _decimate(len(t_true))
     rec.log(
         "floor/true",
-        rr.LineStrips3D([_path3d(x_true[idx], y_true[idx], 0.002)], colors=TRUE_COLOR, radii=0.01, labels="true"),
+        rr.LineStrips3D([_path3d(x_true[idx], y_true[idx], 0.002)], colors=TRUE_COLOR, radii=0.01),
         static=True,
     )
     rec.log(
         "floor/odometry",
-        rr.LineStrips3D([_path3d(s["x1"], s["x2"], 0.004)], colors=ODOMETRY_COLOR, radii=0.008, labels="odometry"),
+        rr.LineStrips3D([_path3d(s["x1"], s["x2"], 0.004)], colors=ODOMETRY_COLOR, radii=0.008),
         static=True,
     )
     snaps = [
@@ -281,7 +292,6 @@ def _log_floor(rec: rr.RecordingStream, log: RunLog) -> None:
             rotation_axis_angles=[rr.RotationAxisAngle(axis=[1, 0, 0], degrees=90.0)] * 2,
             colors=0x202020FF,
             fill_mode="solid",
-            labels=["left", "right"],
         ),
         static=True,
     )
