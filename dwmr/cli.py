@@ -65,6 +65,8 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--poles-e1", type=_numbers(2, "two poles in (0, 1)"), default=PAPER_POLES.e1, metavar="P,P")
     r.add_argument("--poles-e2", type=_numbers(3, "three poles in (0, 1)"), default=PAPER_POLES.e2, metavar="P,P,P")
     r.add_argument("--poles-et1", type=_numbers(1, "one pole in (0, 1)"), default=PAPER_POLES.et1, metavar="P")
+    r.add_argument("--printed-gains", action="store_true",
+                   help="use Section 5.2's gains as printed (unsigned; they violate Assumption 4.1)")
     r.add_argument("--out", type=Path, default=None, help="run directory (default: runs/PATH-PLANT-TIMESTAMP)")
     r.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
     r.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
@@ -81,7 +83,8 @@ def main(argv: list[str] | None = None) -> int:
         parser().error(f"unrecognized arguments: {' '.join(rest)}")
     try:
         spec = RunSpec(path=args.path, plant=args.plant, controller=args.controller, T=args.T, eps=args.eps, init_error=args.init_error,
-                       poles=Poles(e1=args.poles_e1, e2=args.poles_e2, et1=args.poles_et1))
+                       poles=Poles(e1=args.poles_e1, e2=args.poles_e2, et1=args.poles_et1),
+                       printed_gains=args.printed_gains)
         out = args.out or Path("runs") / f"{spec.path}-{spec.plant}-{time.strftime('%Y%m%d-%H%M%S')}"
         metrics = execute(spec, out, rrd=not args.no_rrd, figures=not args.no_figures, progress=sys.stderr.isatty())
     except ValueError as exc:

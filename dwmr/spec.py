@@ -32,6 +32,7 @@ class RunSpec:
     init_error: tuple[float, float, float] = (0.0, 0.0, 0.0)
     plant_options: dict = field(default_factory=dict)
     sensor_dropout: int | None = None  # sample from which the measured pose is lost (a test fault)
+    printed_gains: bool = False  # Section 5.2's gains as printed (unsigned): the erratum, on purpose
 
     def __post_init__(self) -> None:
         if self.path not in PATHS:
@@ -73,7 +74,10 @@ def build(spec: RunSpec):
     if spec.controller == "exact":
         from dwmr.laws import CommutedController
 
-        controller = CommutedController(spec.T, poles=spec.poles, eps=spec.eps)
+        from dwmr.gains import PRINTED_GAINS
+
+        controller = CommutedController(spec.T, poles=spec.poles, eps=spec.eps,
+                                        gains=PRINTED_GAINS if spec.printed_gains else None)
     else:
         from dwmr.baselines import BASELINES
 

@@ -38,6 +38,13 @@ def test_an_injected_failure_ends_the_run_cleanly_with_its_data(tmp_path):
     assert (run_dir / "run.rrd").exists() is False  # sweeps record no rrd unless asked
 
 
+def test_a_run_reaching_a_singular_state_is_a_failed_row_and_the_sweep_goes_on(tmp_path):
+    """The printed gains drive the prototype's xi2 onto S~ (eq. 17): a genuine singular state."""
+    rows = sweep([RunSpec(printed_gains=True), RunSpec(path="circle")], tmp_path, workers=2, progress=False)
+    assert "singular manifold S~" in rows[0]["failure"] and rows[0]["failure"].startswith("sample ")
+    assert rows[0]["samples"] > 0 and rows[1]["failure"] == ""
+
+
 def test_the_quick_study_writes_its_tables_and_figures(tmp_path):
     study = load_study()
     assert study.main(["--out", str(tmp_path), "--quick", "--workers", "2"]) == 0
