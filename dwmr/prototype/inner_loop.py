@@ -27,6 +27,9 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
+import numpy as np
+
+from dwmr.kinematics import wheel_speeds
 from dwmr.prototype.motor import MotorParams, _non_negative, _positive, feedforward_voltage
 
 TWO_PI = 2.0 * math.pi
@@ -75,8 +78,7 @@ class InnerLoopParams:
     def setpoints(self, u1: float, u2: float) -> tuple[float, float]:
         """(omega_r, omega_l) from (u1, u2) with the nominal r, l (NOTES.md: Section 5.1's matrix
         is the forward map; this is its inverse)."""
-        r, l = self.wheel_radius, self.half_axle
-        return (u1 + l * u2) / r, (u1 - l * u2) / r
+        return tuple(wheel_speeds(np.array([u1, u2]), self.wheel_radius, self.half_axle).tolist())
 
     def as_dict(self) -> dict:
         return asdict(self)

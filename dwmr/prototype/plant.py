@@ -24,6 +24,7 @@ import math
 import mujoco
 import numpy as np
 
+from dwmr.kinematics import body_velocities
 from dwmr.plant import Hold, PlantFailure
 from dwmr.prototype.faults import Faults
 from dwmr.prototype.inner_loop import TWO_PI, InnerLoopParams
@@ -117,7 +118,6 @@ class MujocoPlant:
         if not (isinstance(trace_every, int) and trace_every >= 1):
             raise ValueError(f"trace_every must be an integer >= 1 tick, got {trace_every}")
         self.faults = faults
-        self.params_given = params
         self.params = params = faults.model_params(params)  # the simulated robot
         self.loop = loop
         self.dt = params.timestep
@@ -400,14 +400,14 @@ class MujocoPlant:
             sum_vl *= self._batt_scale
         omega_r = (cr - c0r) / (self._cpw * T)
         omega_l = (cl - c0l) / (self._cpw * T)
-        r, l = lp.wheel_radius, lp.half_axle
+        u1_meas, u2_meas = body_velocities(np.array([omega_r, omega_l]), lp.wheel_radius, lp.half_axle).tolist()
         extras = {
             "v_r": sum_vr / n,
             "v_l": sum_vl / n,
             "omega_r": omega_r,
             "omega_l": omega_l,
-            "u1_meas": 0.5 * r * (omega_r + omega_l),
-            "u2_meas": 0.5 * r * (omega_r - omega_l) / l,
+            "u1_meas": u1_meas,
+            "u2_meas": u2_meas,
             "sat": nsat / n,
         }
         true = np.array([trace[-1, 1], trace[-1, 2], trace[-1, 3]])
