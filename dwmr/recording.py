@@ -21,6 +21,8 @@ Entity paths (stable: tests and users rely on them)
                             when present, else the samples); its children are static geometry:
     floor/robot/body        Boxes3D, chassis 0.42 x 0.32 x 0.26 m
     floor/robot/wheels      Cylinders3D, the two wheels, radius 0.065 m, at y = +-0.144 m
+    floor/robot/wheels/{right,left}_spoke/spin  Transform3D over time (MuJoCo trace): a spoke
+                            turning with the simulated wheel angle phi_r, phi_l
     signals/<name>          Scalars, one row per sample, for each of the columns
                             w1 w2 u1 u2 u1_meas u2_meas v_r v_l e1 e2 e3 dist present in the log
                             (v_r, v_l only on the MuJoCo plant); styled by a static SeriesLines
@@ -295,6 +297,7 @@ def _log_floor(rec: rr.RecordingStream, log: RunLog) -> None:
         ),
         static=True,
     )
+    every = 1
     if len(t_true) > 1:
         every = max(1, int(round(1.0 / (ROBOT_RATE_HZ * float(np.median(np.diff(t_true)))))))
         t_true, x_true, y_true, th_true = (a[::every] for a in (t_true, x_true, y_true, th_true))
@@ -310,6 +313,19 @@ def _log_floor(rec: rr.RecordingStream, log: RunLog) -> None:
             translation=_path3d(x_true, y_true), quaternion=_yaw_quaternions(th_true)
         ),
     )
+    if log.trace is not None and "phi_r" in log.trace_columns:
+        # a spoke on each wheel, turning with the simulated wheel angle, shows the wheels roll
+        for side, sign in (("right", -1.0), ("left", 1.0)):
+            phi = log.trace[::every, log.trace_columns.index(f"phi_{side[0]}")]
+            entity = f"floor/robot/wheels/{side}_spoke"
+            rec.log(entity, rr.Transform3D(translation=[0.0, sign * (geo.HALF_AXLE + geo.WHEEL_WIDTH / 2 + 0.002),
+                                                        geo.WHEEL_RADIUS]), static=True)
+            rec.log(f"{entity}/spin", rr.LineStrips3D([[[0.0, 0.0, 0.0], [geo.WHEEL_RADIUS, 0.0, 0.0]]],
+                                                      colors=0xE0E0E0FF, radii=0.006), static=True)
+            spin = np.zeros((len(phi), 4))
+            spin[:, 1], spin[:, 3] = np.sin(0.5 * phi), np.cos(0.5 * phi)  # about the axle (+y), xyzw
+            rec.send_columns(f"{entity}/spin", indexes=_time_columns(t_true, k_rows),
+                             columns=rr.Transform3D.columns(quaternion=spin))
     rec.send_columns(
         "floor/reference_pose",
         indexes=_time_columns(s["t"], k),

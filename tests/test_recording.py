@@ -163,3 +163,13 @@ def test_slip_patch_is_drawn_on_the_floor_plan(tmp_path, synthetic_log):
     half = static(path, "/floor/slip_patch", "Boxes3D:half_sizes")[0]
     np.testing.assert_allclose(np.ravel(centers)[:2], [1.0, 0.5])
     np.testing.assert_allclose(np.ravel(half)[:2], [0.25, 0.2])
+
+
+def test_wheel_spokes_turn_with_the_simulated_wheel_angles(rrd, synthetic_log):
+    cols = synthetic_log.trace_columns
+    for side in ("right", "left"):
+        table = temporal(rrd, f"/floor/robot/wheels/{side}_spoke/spin", "Transform3D:quaternion")
+        q = np.array(table.column("Transform3D:quaternion").to_pylist()).reshape(-1, 4)
+        phi = synthetic_log.trace[::10, cols.index(f"phi_{side[0]}")]  # at ROBOT_RATE_HZ
+        np.testing.assert_allclose(q[:, 1], np.sin(phi / 2), atol=1e-6)
+        np.testing.assert_allclose(q[:, 3], np.cos(phi / 2), atol=1e-6)
