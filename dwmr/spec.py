@@ -85,23 +85,22 @@ def build(spec: RunSpec):
     return controller, plant, reference
 
 
-def simulate(spec: RunSpec, progress=None) -> RunLog:
+def simulate(spec: RunSpec, progress: bool = False) -> RunLog:
+    """Run `spec` in memory; `progress` shows a bar over its samples."""
     controller, plant, reference = build(spec)
-    return run(controller, plant, reference, init_error=spec.init_error, config={"spec": spec.as_config()},
-               progress=progress)
+    kwargs = dict(init_error=spec.init_error, config={"spec": spec.as_config()})
+    if not progress:
+        return run(controller, plant, reference, **kwargs)
+    from tqdm import tqdm
+
+    with tqdm(total=reference.last + 1, unit="sample", desc=f"{spec.path} on {spec.plant}", leave=False) as bar:
+        return run(controller, plant, reference, progress=lambda k: bar.update(1), **kwargs)
 
 
 def execute(spec: RunSpec, out: Path, rrd: bool = True, figures: bool = True, progress: bool = False) -> dict:
     """Run `spec` and write its run directory at `out`; returns the metrics."""
-    check_writable(Path(out))
-    if progress:
-        from tqdm import tqdm
-
-        n = make_reference(spec.path, spec.T).last + 1
-        with tqdm(total=n, unit="sample", desc=f"{spec.path} on {spec.plant}", leave=False) as bar:
-            log = simulate(spec, progress=lambda k: bar.update(1))
-    else:
-        log = simulate(spec)
+    check_writable(Path(out))  # before the run, not after it
+    log = simulate(spec, progress=progress)
     return write_run_dir(Path(out), log, rrd=rrd, figures=figures)
 
 
