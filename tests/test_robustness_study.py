@@ -60,19 +60,24 @@ def test_the_quick_study_writes_its_tables_and_figures(tmp_path):
     assert len(noise) == study.QUICK["seeds"] and len({r["max_position_error_true"] for r in noise}) == 2
 
 
+def finished_runs(runs: Path) -> list[Path]:
+    """metrics.json of completed runs; Path.glob also matches the hidden temporaries being written."""
+    return [p for p in runs.glob("*/metrics.json") if not p.parent.name.startswith(".")]
+
+
 def test_a_killed_sweep_restarts_without_recomputing_finished_runs(tmp_path):
     cmd = [sys.executable, str(STUDY), "--out", str(tmp_path), "--quick", "--workers", "1"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     runs = tmp_path / "runs"
     deadline = time.monotonic() + 120
-    while len(list(runs.glob("*/metrics.json"))) < 3 and time.monotonic() < deadline and proc.poll() is None:
+    while len(finished_runs(runs)) < 3 and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    finished = {p: p.stat().st_mtime_ns for p in runs.glob("*/metrics.json")}
+    finished = {p: p.stat().st_mtime_ns for p in finished_runs(runs)}
     assert len(finished) >= 3
     assert subprocess.run(cmd, capture_output=True).returncode == 0
-    after = {p: p.stat().st_mtime_ns for p in runs.glob("*/metrics.json")}
+    after = {p: p.stat().st_mtime_ns for p in finished_runs(runs)}
     assert all(after[p] == t for p, t in finished.items())  # nothing finished was recomputed
     assert not list(runs.glob(".*"))  # no half-written run is left behind
     assert len(read_rows(tmp_path / "results.csv")) == len(load_study().grid(load_study().QUICK))
