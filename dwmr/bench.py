@@ -7,17 +7,24 @@ same motion (the robot driving a 0.3 m/s, 0.5 rad/s arc from rest):
   plant - `MujocoPlant.hold` (physics + PID + encoders + odometry + the 1 kHz trace), one
           mj_step per tick.
 Each is repeated `--repeats` times, alternating, and the best (least disturbed) run of each is
-reported: other processes on a shared machine only ever slow a run down.
+reported: other processes on a shared machine only ever slow a run down. The median of the
+ratios of adjacent pairs is printed beside it, as a check less sensitive to one lucky run.
+
+Then the whole paper run (70.5 s simulated on MuJoCo) is timed, best of `--paper-repeats`,
+with the time to write its `run.rrd` beside it: the cost of recording, against issue 4's targets
+(at least 40 times real time; recording well under 10 % on top).
 """
 from __future__ import annotations
 
-import argparse
 import platform
+import tempfile
 import time
+from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from dwmr.arguments import Parser, count, positive_number
 from dwmr.prototype.motor import feedforward_voltage
 from dwmr.prototype.plant import MujocoPlant
 
@@ -46,7 +53,7 @@ def _plant(plant: MujocoPlant, steps: int) -> float:
     return holds * plant.n / (time.perf_counter() - t)
 
 
-def measure(seconds: float = 5.0, repeats: int = 5, T: float = 0.5, trace_every: int = 1) -> dict:
+def measure(seconds: float = 5.0, repeats: int = 31, T: float = 0.5, trace_every: int = 1) -> dict:
     plant = MujocoPlant(T, trace_every=trace_every)
     steps = round(seconds / plant.dt)
     _raw(plant, 2000)  # warm-up
@@ -56,26 +63,50 @@ def measure(seconds: float = 5.0, repeats: int = 5, T: float = 0.5, trace_every:
         raw.append(_raw(plant, steps))
         full.append(_plant(plant, steps))
     return {"raw": max(raw), "plant": max(full), "ratio": max(full) / max(raw),
+            "pair_ratio": float(np.median(np.divide(full, raw))),
             "raw_all": raw, "plant_all": full, "steps": steps, "T": plant.T}
 
 
+def recording_cost(repeats: int = 5) -> dict:
+    """Best-of-`repeats` wall time of the paper run and of writing its run.rrd."""
+    from dwmr.recording import write_rrd
+    from dwmr.spec import RunSpec, simulate
+
+    sim, rec = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeats + 1):  # the first pair warms up (imports, caches) and is not counted
+            t = time.perf_counter()
+            log = simulate(RunSpec())
+            t_sim = time.perf_counter() - t
+            t = time.perf_counter()
+            write_rrd(Path(tmp) / f"run{i}.rrd", log)
+            if i:
+                sim.append(t_sim)
+                rec.append(time.perf_counter() - t)
+    simulated = log.samples * log.config["T"]
+    return {"simulated_s": simulated, "simulate_s": min(sim), "rrd_s": min(rec),
+            "realtime": simulated / min(sim), "rrd_share": min(rec) / min(sim)}
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="dwmr bench", description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per run (5)")
-    ap.add_argument("--repeats", type=int, default=5, help="alternating runs of each (5)")
-    ap.add_argument("--trace-every", type=int, default=1,
+    ap = Parser(prog="dwmr bench", description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=positive_number("simulated seconds"), default=5.0,
+                    help="simulated seconds per run (5)")
+    ap.add_argument("--repeats", type=count(1, "runs"), default=31, help="alternating runs of each (31)")
+    ap.add_argument("--paper-repeats", type=count(1, "runs"), default=5, help="timed paper runs (5)")
+    ap.add_argument("--trace-every", type=count(1, "ticks"), default=1,
                     help="plant trace decimation in ticks (1: the 1 kHz trace the plant records by default)")
     args = ap.parse_args(argv)
-    if not args.seconds > 0 or args.repeats < 1:
-        raise ValueError("--seconds must be > 0 and --repeats >= 1")
     r = measure(args.seconds, args.repeats, trace_every=args.trace_every)
     print(f"mujoco {mujoco.__version__}, Python {platform.python_version()}, one thread; "
           f"{r['steps']} steps per run, best of {args.repeats}; plant trace every {args.trace_every} tick(s)")
-    print(f"raw mj_step      {r['raw']:10.0f} steps/s   (runs: "
-          + ", ".join(f"{x:.0f}" for x in r["raw_all"]) + ")")
-    print(f"full plant       {r['plant']:10.0f} steps/s   (runs: "
-          + ", ".join(f"{x:.0f}" for x in r["plant_all"]) + ")")
-    print(f"ratio plant/raw  {r['ratio']:10.3f}        (target >= 0.75)")
+    print(f"raw mj_step      {r['raw']:10.0f} steps/s   (median {np.median(r['raw_all']):.0f})")
+    print(f"full plant       {r['plant']:10.0f} steps/s   (median {np.median(r['plant_all']):.0f})")
+    print(f"ratio plant/raw  {r['ratio']:10.3f}        (target >= 0.75; median of adjacent pairs {r['pair_ratio']:.3f})")
+    c = recording_cost(args.paper_repeats)
+    print(f"paper run        {c['simulate_s']:10.3f} s        ({c['simulated_s']:.1f} s simulated: "
+          f"{c['realtime']:.0f} x real time; target >= 40)")
+    print(f"writing run.rrd  {c['rrd_s']:10.3f} s        (+{100 * c['rrd_share']:.1f} % of the run; target < 10 %)")
     return 0
 
 

@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import math
 import sys
 import time
 from pathlib import Path
 
+from dwmr.arguments import Parser, number, numbers
 from dwmr.gains import PAPER_POLES, Poles
 from dwmr.references import PATHS
 from dwmr.spec import CONTROLLERS, PLANTS, RunSpec, execute, summary
@@ -22,49 +22,21 @@ PASSTHROUGH = {
 }
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, not argparse's usage block
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
-def _numbers(n: int, what: str):
-    def parse(text: str) -> tuple[float, ...]:
-        try:
-            values = tuple(float(v) for v in text.split(","))
-        except ValueError:
-            values = ()
-        if len(values) != n or not all(math.isfinite(v) for v in values):
-            raise argparse.ArgumentTypeError(f"expected {n} comma-separated finite numbers ({what}), got {text!r}")
-        return values
-
-    return parse
-
-
-def _number(what: str):
-    def parse(text: str) -> float:
-        try:
-            return float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number ({what}), got {text!r}") from None
-
-    return parse
-
-
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="dwmr", description=__doc__.splitlines()[0])
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = Parser(prog="dwmr", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
     r = sub.add_parser("run", help="run one closed-loop experiment and write its run directory")
     r.add_argument("path", choices=list(PATHS), help="reference path")
     r.add_argument("--plant", choices=PLANTS, default="mujoco", help="plant (default: mujoco)")
     r.add_argument("--controller", choices=CONTROLLERS, default="exact",
                    help="the paper's commuted exact design (default), or a baseline")
-    r.add_argument("--T", type=_number("sampling period > 0 s"), default=0.5, help="sampling period, s (0.5)")
-    r.add_argument("--eps", type=_number("threshold > 0 rad/s"), default=0.05, help="commutation threshold (0.05)")
-    r.add_argument("--init-error", type=_numbers(3, "DX,DY,DTHETA in m, m, rad"), default=(0.0, 0.0, 0.0),
+    r.add_argument("--T", type=number("sampling period > 0 s"), default=0.5, help="sampling period, s (0.5)")
+    r.add_argument("--eps", type=number("threshold > 0 rad/s"), default=0.05, help="commutation threshold (0.05)")
+    r.add_argument("--init-error", type=numbers(3, "DX,DY,DTHETA in m, m, rad"), default=(0.0, 0.0, 0.0),
                    metavar="DX,DY,DTHETA", help="initial pose error (0,0,0)")
-    r.add_argument("--poles-e1", type=_numbers(2, "two poles in (0, 1)"), default=PAPER_POLES.e1, metavar="P,P")
-    r.add_argument("--poles-e2", type=_numbers(3, "three poles in (0, 1)"), default=PAPER_POLES.e2, metavar="P,P,P")
-    r.add_argument("--poles-et1", type=_numbers(1, "one pole in (0, 1)"), default=PAPER_POLES.et1, metavar="P")
+    r.add_argument("--poles-e1", type=numbers(2, "two poles in (0, 1)"), default=PAPER_POLES.e1, metavar="P,P")
+    r.add_argument("--poles-e2", type=numbers(3, "three poles in (0, 1)"), default=PAPER_POLES.e2, metavar="P,P,P")
+    r.add_argument("--poles-et1", type=numbers(1, "one pole in (0, 1)"), default=PAPER_POLES.et1, metavar="P")
     r.add_argument("--printed-gains", action="store_true",
                    help="use Section 5.2's gains as printed (unsigned; they violate Assumption 4.1)")
     r.add_argument("--out", type=Path, default=None, help="run directory (default: runs/PATH-PLANT-TIMESTAMP)")

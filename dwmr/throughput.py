@@ -6,12 +6,12 @@ that nothing is skipped as already finished. Serial and parallel figures come fr
 """
 from __future__ import annotations
 
-import argparse
 import os
 import tempfile
 import time
 from pathlib import Path
 
+from dwmr.arguments import Parser, count
 from dwmr.spec import RunSpec
 from dwmr.sweep import sweep
 
@@ -30,13 +30,12 @@ def runs_per_minute(n: int, workers: int, rrd: bool) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="dwmr throughput", description=__doc__.splitlines()[0])
-    p.add_argument("--runs", type=int, default=8, help="runs per measurement (8)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel workers (all cores)")
+    p = Parser(prog="dwmr throughput", description=__doc__.splitlines()[0])
+    p.add_argument("--runs", type=count(1, "runs"), default=8, help="runs per measurement (8)")
+    p.add_argument("--workers", type=count(1, "processes"), default=os.cpu_count() or 1,
+                   help="parallel workers (all cores)")
     p.add_argument("--rrd", action="store_true", help="also write run.rrd and the figures")
     args = p.parse_args(argv)
-    if args.runs < 1 or args.workers < 1:
-        p.exit(2, "dwmr throughput: error: --runs and --workers must be >= 1\n")
     serial = runs_per_minute(args.runs, 1, args.rrd)
     parallel = runs_per_minute(args.runs, args.workers, args.rrd)
     print(f"paper run on MuJoCo (70.5 s simulated){' with run.rrd and figures' if args.rrd else ''}, "

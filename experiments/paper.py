@@ -6,10 +6,10 @@ does what `dwmr run paper` does; it spells the setup out so that it reads as the
 """
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
+from dwmr.arguments import Parser
 from dwmr.gains import Poles
 from dwmr.spec import RunSpec, execute, summary
 
@@ -25,7 +25,7 @@ SECTION_5_2 = RunSpec(
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = Parser(prog="paper.py", description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, default=Path("runs/paper"), help="run directory (runs/paper)")
     args = p.parse_args(argv)
     try:

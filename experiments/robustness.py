@@ -13,7 +13,6 @@ percentile and maximum true position error, failure rate) and DIR/fault_<name>.p
 """
 from __future__ import annotations
 
-import argparse
 import csv
 import sys
 from collections.abc import Callable
@@ -21,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dwmr.arguments import Parser, count
 from dwmr.references import make_reference
 from dwmr.spec import CONTROLLERS, RunSpec
 from dwmr.sweep import BACKENDS, sweep, write_table
@@ -153,10 +153,10 @@ def plot(summary: list[dict], out: Path) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = Parser(prog="robustness.py", description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, default=Path("runs/robustness"), help="study folder")
     p.add_argument("--quick", action="store_true", help="a small grid (paper path, two faults, two seeds)")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--workers", type=count(1, "processes"), default=None, help="worker processes (default: all cores)")
     p.add_argument("--backend", choices=BACKENDS, default="process", help="process (default) or ray")
     p.add_argument("--address", default=None, help="with --backend ray: an existing cluster's address")
     args = p.parse_args(argv)

@@ -10,12 +10,12 @@ Finished runs are not recomputed when the study is re-run.
 """
 from __future__ import annotations
 
-import argparse
 import itertools
 import sys
 from pathlib import Path
 
 
+from dwmr.arguments import Parser, count
 from dwmr.spec import CONTROLLERS, RunSpec
 from dwmr.sweep import sweep, write_table
 
@@ -88,10 +88,10 @@ def plot(rows: list[dict], path: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = Parser(prog="sampling_period.py", description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, default=Path("runs/sampling_period"), help="study folder")
     p.add_argument("--quick", action="store_true", help="a small grid (circle, T = 0.1, 0.5 s)")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--workers", type=count(1, "processes"), default=None, help="worker processes (default: all cores)")
     args = p.parse_args(argv)
     specs, labels = grid(QUICK if args.quick else FULL)
     try:

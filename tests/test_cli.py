@@ -3,6 +3,7 @@ import csv
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -81,3 +82,37 @@ def test_out_that_is_a_file_is_rejected(tmp_path):
     f.write_text("x")
     res = dwmr("run", "circle", "--plant", "kinematic", "--out", str(f))
     assert res.returncode == 2 and "--out" in res.stderr
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize(
+    "cmd, names",
+    [
+        ([sys.executable, "-m", "dwmr", "bench", "--repeats", "0"], "--repeats"),
+        ([sys.executable, "-m", "dwmr", "bench", "--seconds", "nan"], "--seconds"),
+        ([sys.executable, "-m", "dwmr", "bench", "--trace-every", "0"], "--trace-every"),
+        ([sys.executable, "-m", "dwmr", "throughput", "--runs", "x"], "--runs"),
+        ([sys.executable, "-m", "dwmr", "throughput", "--workers", "0"], "--workers"),
+        ([sys.executable, str(ROOT / "experiments" / "robustness.py"), "--workers", "0"], "--workers"),
+        ([sys.executable, str(ROOT / "experiments" / "robustness.py"), "--backend", "slurm"], "--backend"),
+        ([sys.executable, str(ROOT / "experiments" / "sampling_period.py"), "--workers", "-1"], "--workers"),
+        ([sys.executable, str(ROOT / "experiments" / "paper.py"), "--T", "1"], "--T"),
+    ],
+)
+def test_benchmarks_and_studies_reject_bad_input_in_one_line(tmp_path, cmd, names):
+    res = subprocess.run([*cmd, "--out", str(tmp_path)] if "experiments" in cmd[1] else cmd,
+                         capture_output=True, text=True)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and names in lines[0], res.stderr
+    assert not any(tmp_path.iterdir())  # nothing ran
+
+
+def test_bench_prints_its_figures():
+    """Smoke test of the benchmark command; the speed figures themselves are for people, not asserts."""
+    res = dwmr("bench", "--seconds", "0.2", "--repeats", "1", "--paper-repeats", "1")
+    assert res.returncode == 0, res.stderr
+    for label in ("raw mj_step", "full plant", "ratio plant/raw", "paper run", "writing run.rrd"):
+        assert label in res.stdout

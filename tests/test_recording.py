@@ -1,7 +1,6 @@
 """The .rrd written by dwmr.recording, read back without a viewer (rr.chunk.RrdReader)."""
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pyarrow as pa
@@ -127,16 +126,6 @@ def test_kinematic_plant_logs_what_is_there(tmp_path, kinematic_log):
     xyz = np.array(robot.column("Transform3D:translation").to_pylist()).reshape(-1, 3)
     np.testing.assert_allclose(xyz[:, 0], kinematic_log.signals["x1_true"], atol=1e-6)
     np.testing.assert_allclose(xyz[:, 1], kinematic_log.signals["x2_true"], atol=1e-6)
-
-
-def test_write_is_fast(tmp_path):
-    from conftest import make_synthetic_log
-
-    log = make_synthetic_log(samples=140)  # 70 s at T = 0.5 s, ~70 000 trace rows
-    write_rrd(tmp_path / "warmup.rrd", log)
-    start = time.perf_counter()
-    write_rrd(tmp_path / "run.rrd", log)
-    assert time.perf_counter() - start < 1.0
 
 
 def test_default_blueprint_has_the_paper_layout(rrd):

@@ -58,11 +58,13 @@ def test_ray_backend_runs_the_same_sweep_on_a_local_instance(tmp_path):
     assert [r["max_position_error_true"] for r in rows] == [r["max_position_error_true"] for r in ref]
 
 
-def test_unknown_backend_is_rejected(tmp_path):
+def test_unknown_backend_and_zero_workers_are_rejected(tmp_path):
     import pytest
 
     with pytest.raises(ValueError, match="--backend must be one of process, ray"):
         sweep(specs()[:1], tmp_path, backend="dask")
+    with pytest.raises(ValueError, match="--workers must be >= 1, got 0"):  # not "all cores"
+        sweep(specs()[:1], tmp_path, workers=0)
 
 
 def test_a_spec_listed_twice_is_run_once(tmp_path):
