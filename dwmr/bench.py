@@ -31,12 +31,17 @@ from dwmr.prototype.plant import MujocoPlant
 U1, U2 = 0.3, 0.5
 
 
-def _raw(plant: MujocoPlant, steps: int) -> float:
+def hold_feedforward(plant: MujocoPlant) -> None:
+    """Reset the plant at rest and set its voltages to the feed-forward of the (U1, U2) arc."""
     plant.reset(np.zeros(3))
-    m, d = plant.model, plant.data
     sp_r, sp_l = plant.loop.setpoints(U1, U2)
-    d.ctrl[plant._cr] = feedforward_voltage(sp_r, plant.loop.motor)
-    d.ctrl[plant._cl] = feedforward_voltage(sp_l, plant.loop.motor)
+    plant.data.ctrl[plant._cr] = feedforward_voltage(sp_r, plant.loop.motor)
+    plant.data.ctrl[plant._cl] = feedforward_voltage(sp_l, plant.loop.motor)
+
+
+def _raw(plant: MujocoPlant, steps: int) -> float:
+    hold_feedforward(plant)
+    m, d = plant.model, plant.data
     step = mujoco.mj_step
     t = time.perf_counter()
     for _ in range(steps):

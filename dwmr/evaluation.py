@@ -12,7 +12,7 @@ import numpy as np
 from dwmr.kinematics import step_exact
 from dwmr.runlog import RunLog
 
-SUBSAMPLES = 20  # points per sample on the reference's inter-sample arcs
+SUBSAMPLES = 20  # points per sample on the kinematic robot's own inter-sample arcs
 WINDOW_S = 1.0  # the nearest path point is looked for within this time of the robot's own
 
 
@@ -30,16 +30,47 @@ def _arcs(poses: np.ndarray, inputs: np.ndarray, T: float, m: int) -> np.ndarray
     return out.reshape(-1, 2)
 
 
+def arc_distance(p: np.ndarray, pose: np.ndarray, u: np.ndarray, T: float) -> np.ndarray:
+    """Distance from each point p[i] (n, 2) to the arc the exact model (eqs. 5-6) traces from pose[i]
+    under the held input u[i] for T: a circle of radius u1 / u2 about its centre, or a segment.
+
+    Closed form, so a point on the path is at zero distance wherever it lies on the arc. Below a
+    turn of 4e-8 rad the arc is taken as its chord: the sagitta (< 5e-9 L) is then smaller than the
+    round-off of a centre 1 / turn lengths away.
+    """
+    start, theta, u1, u2 = pose[:, :2], pose[:, 2], u[:, 0], u[:, 1]
+    end = step_exact(pose, u, T)[:, :2]
+    turn = u2 * T
+    curved = np.abs(turn) > 4e-8
+    # straight: the projection onto the chord, clipped to it
+    ab, ap = end - start, p - start
+    ab2 = np.einsum("ij,ij->i", ab, ab)
+    t = np.clip(np.divide(np.einsum("ij,ij->i", ap, ab), ab2, out=np.zeros_like(ab2), where=ab2 > 0), 0.0, 1.0)
+    straight = np.hypot(*(ap - t[:, None] * ab).T)
+    # curved: the position is c + R (sin phi, -cos phi), phi from theta to theta + turn
+    R = np.divide(u1, u2, out=np.zeros_like(u1), where=curved)
+    c = start + R[:, None] * np.column_stack([-np.sin(theta), np.cos(theta)])
+    q = (p - c) * np.sign(R)[:, None]
+    off_mid = np.angle(np.exp(1j * (np.arctan2(q[:, 0], -q[:, 1]) - theta - 0.5 * turn)))
+    to_circle = np.abs(np.hypot(*(p - c).T) - np.abs(R))
+    to_ends = np.minimum(np.hypot(*(p - start).T), np.hypot(*(p - end).T))
+    on_arc = np.where(np.abs(off_mid) <= 0.5 * np.abs(turn), to_circle, to_ends)
+    return np.where(curved, on_arc, straight)
+
+
 def path_deviation(log: RunLog) -> float:
-    """Largest distance [m] from the true motion (between samples too) to the reference path."""
+    """Largest distance [m] from the true motion (between samples too) to the reference path.
+
+    The path is the reference's exact inter-sample arcs, each point of the motion compared with the
+    arcs within WINDOW_S (at least two samples) of its own time, so that a path passing near itself
+    later (the figure-eight's crossing) is not mistaken for the nearby one.
+    """
     s, T = log.signals, log.config["T"]
     n = log.samples
     if n == 0:
         return float("nan")
     ref_pose = np.column_stack([s["x1_d"], s["x2_d"], s["theta0_d"]])
     ref_u = np.column_stack([s["u1_d"], s["u2_d"]])
-    ref_xy = _arcs(ref_pose, ref_u, T, SUBSAMPLES)
-    ref_t = (np.arange(n)[:, None] * T + np.arange(SUBSAMPLES) / SUBSAMPLES * T).reshape(-1)
     if log.trace is not None:
         cols = log.trace_columns
         tr_t = log.trace[:, cols.index("t")]
@@ -47,16 +78,13 @@ def path_deviation(log: RunLog) -> float:
     else:
         true_pose = np.column_stack([s["x1_true"], s["x2_true"], s["theta0_true"]])
         tr_xy = _arcs(true_pose, np.column_stack([s["u1"], s["u2"]]), T, SUBSAMPLES)
-        tr_t = ref_t
-    dt = T / SUBSAMPLES
-    w = max(1, int(np.ceil(max(WINDOW_S, 2 * T) / dt)))
-    idx = np.clip(np.rint(tr_t / dt).astype(int), 0, len(ref_t) - 1)
+        tr_t = (np.arange(n)[:, None] * T + np.arange(SUBSAMPLES) / SUBSAMPLES * T).reshape(-1)
+    k0 = np.clip(np.floor(tr_t / T + 1e-9).astype(int), 0, n - 1)
+    w = max(2, int(np.ceil(WINDOW_S / T)))
     best = np.full(len(tr_t), np.inf)
     for o in range(-w, w + 1):
-        j = idx + o
-        ok = (j >= 0) & (j < len(ref_t))
-        d = np.hypot(*(tr_xy[ok] - ref_xy[j[ok]]).T)
-        best[ok] = np.minimum(best[ok], d)
+        k = np.clip(k0 + o, 0, n - 1)
+        np.minimum(best, arc_distance(tr_xy, ref_pose[k], ref_u[k], T), out=best)
     return float(best.max())
 
 

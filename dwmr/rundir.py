@@ -7,6 +7,7 @@ directory that looks finished.
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import os
 import shutil
@@ -54,6 +55,7 @@ def compute_metrics(log: RunLog) -> dict:
     return m
 
 
+@functools.cache  # importlib.metadata reads the installed files: ~7 ms a package, every run
 def _version(pkg: str) -> str | None:
     try:
         return metadata.version(pkg)

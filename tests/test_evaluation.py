@@ -36,3 +36,40 @@ def test_a_parallel_offset_is_measured_as_such():
     log.signals["x2_true"] = log.signals["x2_true"] + 0.03
     assert path_deviation(log) == pytest.approx(0.03, abs=1e-12)
     assert performance(log)["iae"] == pytest.approx(2 * 0.03, abs=1e-12)
+
+
+def test_arc_distance_matches_a_dense_sampling_of_the_arc():
+    """Closed form against brute force: 20 000 points along each arc (spacing <= 2.5e-5 m)."""
+    from dwmr.evaluation import arc_distance
+    from dwmr.kinematics import step_exact
+
+    rng = np.random.default_rng(3)
+    n, T = 40, 0.5
+    pose = rng.uniform([-1, -1, -np.pi], [1, 1, np.pi], (n, 3))
+    u = np.column_stack([rng.uniform(-1, 1, n), rng.uniform(-4, 4, n)])  # turns of up to 2 rad
+    u[:4, 1] = [0.0, 1e-9, -1e-9, 3e-8]  # straight and all but straight
+    u[4] = [0.0, 2.0]  # turning on the spot: the arc is a point
+    p = pose[:, :2] + rng.uniform(-0.6, 0.6, (n, 2))
+    tau = np.linspace(0.0, T, 20_001)
+    fine = np.stack([pose[:, :2]] + [step_exact(pose, u, float(t))[:, :2] for t in tau[1:]], axis=1)
+    brute = np.min(np.hypot(*(fine - p[:, None, :]).transpose(2, 0, 1)), axis=1)
+    spacing = np.max(np.abs(u[:, 0])) * T / (len(tau) - 1)  # arc length between brute-force points
+    np.testing.assert_allclose(arc_distance(p, pose, u, T), brute, atol=spacing, rtol=0)
+
+
+def test_a_dense_trace_on_the_path_is_at_zero_deviation():
+    """A 1 kHz trace lying on the reference's arcs is on the path, wherever it falls between their points."""
+    from dwmr.kinematics import step_exact
+
+    T, n = 0.5, 12
+    u_d = np.column_stack([np.full(n, 0.4), np.linspace(0.0, 1.2, n)])
+    ref = np.zeros((n, 3))
+    for k in range(1, n):
+        ref[k] = step_exact(ref[k - 1], u_d[k - 1], T)
+    t = np.arange(0, n * T, 0.001)
+    k = (t // T).astype(int)
+    trace_xy = np.array([step_exact(ref[i], u_d[i], ti - i * T)[:2] if ti > i * T else ref[i, :2]
+                         for i, ti in zip(k, t)])
+    sig = {"k": np.arange(n), "x1_d": ref[:, 0], "x2_d": ref[:, 1], "theta0_d": ref[:, 2], "u1_d": u_d[:, 0], "u2_d": u_d[:, 1]}
+    log = RunLog(config={"T": T}, signals=sig, trace=np.column_stack([t, trace_xy]), trace_columns=("t", "x1", "x2"))
+    assert path_deviation(log) < 1e-12

@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from dwmr.prototype.faults import SLIP_PATCH_BUMP, Faults
+from dwmr.prototype.faults import NOMINAL_BATTERY_V, SLIP_PATCH_BUMP, Faults
 from dwmr.prototype.inner_loop import InnerLoopParams
 from dwmr.prototype.model import ModelParams
 from dwmr.prototype.motor import MotorParams, steady_speed
@@ -187,13 +187,19 @@ def test_battery_sag_lowers_the_saturated_voltage_and_speed():
     (11.625, 10.875, then 10.5 V) and the wheel settles at the DC motor's steady speed for
     10.5 V: (0.1 * 10.5 - 0.06) / 0.05 = 19.8 rad/s (22.8 at 12 V). Measured: 19.79999."""
     f = Faults(battery_end_v=10.5, battery_sag_s=1.0)
-    _, holds, tr = _run(f, 1.5, 0.0, 6.0)
+    sagged, holds, tr = _run(f, 1.5, 0.0, 6.0)
     assert all(h.extras["sat"] == 1.0 for h in holds)
     for k, h in enumerate(holds):
         assert h.extras["v_r"] == pytest.approx(f.battery_v(0.5 * k + 0.25), abs=1e-9)
     np.testing.assert_allclose(holds[-1].trace[:, 6], 10.5, atol=1e-9)
     w = np.diff(tr[-200:, 4]).mean() / 0.001
     assert w == pytest.approx(steady_speed(10.5, MotorParams()), rel=1e-4)
+
+    # plants share one compiled model (cached) but each steps its own copy: the sag stays in its plant
+    nominal, holds, _ = _run(Faults(), 1.5, 0.0, 1.0)
+    assert holds[-1].extras["v_r"] == pytest.approx(NOMINAL_BATTERY_V, abs=1e-9)
+    gain = nominal.model.actuator("right_motor").gainprm[0]
+    assert sagged.model.actuator("right_motor").gainprm[0] == pytest.approx(gain * 10.5 / NOMINAL_BATTERY_V, rel=1e-12)
 
 
 # -- sensing ----------------------------------------------------------------------------------

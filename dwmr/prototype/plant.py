@@ -19,6 +19,9 @@ physics tick (1 kHz, see `trace_every`).
 """
 from __future__ import annotations
 
+import copy
+import dataclasses
+import functools
 import math
 
 import mujoco
@@ -93,6 +96,18 @@ class _FaultyEncoder:
         return math.floor(x + noise) - self.lost
 
 
+@functools.lru_cache(maxsize=32)
+def _compiled(params: ModelParams, scene_faults: Faults) -> mujoco.MjModel:
+    """The scene with `params` and the faults that edit it (castors, slip patch), compiled.
+
+    Cached: a sweep builds the same robot for run after run, and dm_control.mjcf plus the compiler
+    take about 0.1 s, a tenth of a paper run.
+    """
+    root = build_mjcf(params)
+    scene_faults.edit_mjcf(root)
+    return mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
+
+
 class MujocoPlant:
     """The prototype of Section 5.1 simulated in MuJoCo, held at (u1, u2) for T at a time."""
 
@@ -132,9 +147,9 @@ class MujocoPlant:
                              f"got {faults.delay_s}")
         self._nd = nd
 
-        root = build_mjcf(params)
-        faults.edit_mjcf(root)
-        self.model = m = mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
+        # a copy: battery sag writes the actuator gains of this plant's model
+        self.model = m = copy.copy(_compiled(params, dataclasses.replace(
+            Faults(), castor_friction=faults.castor_friction, slip_patch=faults.slip_patch)))
         self.data = d = mujoco.MjData(m)
         self._qr = int(m.jnt_qposadr[m.joint("right_wheel").id])
         self._ql = int(m.jnt_qposadr[m.joint("left_wheel").id])
