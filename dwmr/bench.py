@@ -49,7 +49,7 @@ def _raw(plant: MujocoPlant, steps: int) -> float:
     return steps / (time.perf_counter() - t)
 
 
-def _plant(plant: MujocoPlant, steps: int) -> float:
+def plant_steps_per_s(plant: MujocoPlant, steps: int) -> float:
     plant.reset(np.zeros(3))
     holds = max(1, steps // plant.n)
     t = time.perf_counter()
@@ -62,11 +62,11 @@ def measure(seconds: float = 5.0, repeats: int = 31, T: float = 0.5, trace_every
     plant = MujocoPlant(T, trace_every=trace_every)
     steps = round(seconds / plant.dt)
     _raw(plant, 2000)  # warm-up
-    _plant(plant, 2000)
+    plant_steps_per_s(plant, 2000)
     raw, full = [], []
     for _ in range(repeats):
         raw.append(_raw(plant, steps))
-        full.append(_plant(plant, steps))
+        full.append(plant_steps_per_s(plant, steps))
     return {"raw": max(raw), "plant": max(full), "ratio": max(full) / max(raw),
             "pair_ratio": float(np.median(np.divide(full, raw))),
             "raw_all": raw, "plant_all": full, "steps": steps, "T": plant.T}

@@ -4,15 +4,21 @@ Each run is the paper's experiment on the MuJoCo plant, written as a study write
 and signals.csv; add --rrd for the recording and figures too), into a fresh temporary folder so
 that nothing is skipped as already finished. Serial and parallel figures come from one process.
 
-Then the batched alternative: `mujoco.batch` stepping many copies of the robot per call on all
-cores' threads, with the voltages held (physics alone, no PID, encoders or odometry). That is an
-upper bound on any batched plant, which would add a vectorised 1 kHz inner loop to each call;
-converted to paper runs (70,500 physics steps each) it says whether batching could beat the
-processes, and by at most how much.
+Then stepping alone, in robot-steps/s, so that like is compared with like: the plant (`dwmr
+bench`'s motion) in one process per worker at once, and the batched alternative, `mujoco.batch`
+stepping many copies of the robot per call on all cores' threads:
+  physics alone - voltages held: an upper bound on any batched plant;
+  with a vectorised inner loop - each tick the numpy operations a batched plant would add (PID
+      with anti-windup and saturation, encoder counts, speed window, odometry, the 1 kHz trace).
+      A cost model for this benchmark only, not a plant: it carries no faults and feeds no
+      controller, and the runs it would make are not written.
+Batching is faster when its stepping with the inner loop beats the plant's in processes.
 """
 from __future__ import annotations
 
+import multiprocessing
 import os
+from concurrent.futures import ProcessPoolExecutor
 import tempfile
 import time
 from pathlib import Path
@@ -20,8 +26,8 @@ from pathlib import Path
 import numpy as np
 from mujoco.batch import Batch
 
-from dwmr.arguments import Parser, count
-from dwmr.bench import hold_feedforward
+from dwmr.arguments import Parser, count, positive_number
+from dwmr.bench import U1, U2, hold_feedforward, plant_steps_per_s
 from dwmr.prototype.plant import MujocoPlant
 from dwmr.spec import RunSpec, simulate
 from dwmr.sweep import sweep
@@ -43,60 +49,124 @@ def runs_per_minute(n: int, workers: int, rrd: bool) -> float:
 BATCH_SIZES = (16, 64, 256)
 
 
-def batched_physics(nsim: int, nthread: int, seconds: float = 1.0, repeats: int = 5) -> float:
-    """Robot-steps/s of `mujoco.batch` on nsim robots driving the bench arc, voltages held; best of repeats."""
+def _plant_alone(seconds: float) -> float:
+    plant = MujocoPlant(0.5)
+    plant_steps_per_s(plant, 2000)  # warm-up
+    return plant_steps_per_s(plant, round(seconds / plant.dt))
+
+
+def plant_in_processes(workers: int, seconds: float = 1.0) -> float:
+    """Robot-steps/s of `workers` plants stepping at once, one per process (the sum of their rates)."""
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        pool.submit(int).result()  # the workers exist and have imported before the clock starts
+        return sum(pool.map(_plant_alone, [seconds] * workers))
+
+
+def _vectorised_tick(plant: MujocoPlant, batch: Batch, calls: int):
+    """One 1 kHz tick for all robots of the batch, in numpy: the cost of a batched inner loop."""
+    lp, n = plant.loop, batch.nsim
+    qpos, ctrl = batch.bind("qpos"), batch.bind("ctrl")
+    wheels, motors = [plant._qr, plant._ql], [plant._cr, plant._cl]
+    kc, W, dt, vmax, band = plant._k_count, lp.speed_window, plant.dt, lp.motor.v_max, lp.integral_band
+    kp, kidt, kd_dt = lp.kp, lp.ki * dt, lp.kd / dt
+    k_speed = 1.0 / (plant._cpw * W * dt)
+    ks, kth = 0.5 * lp.wheel_radius / plant._cpw, 0.5 * lp.wheel_radius / (lp.half_axle * plant._cpw)
+    sp = np.tile(lp.setpoints(U1, U2), (n, 1))
+    ff = ctrl[:, motors].copy()
+    count = np.floor(qpos[:, wheels] * kc)
+    st = {"ring": np.repeat(count[None], W, axis=0), "j": 0, "w": np.zeros((n, 2)), "pw": np.zeros((n, 2)),
+          "int": np.zeros((n, 2)), "prev": count, "odo": np.zeros((n, 3)), "i": 0}
+    trace = np.empty((calls, n, qpos.shape[1]))
+
+    def tick() -> None:
+        e = sp - st["w"]
+        integ = np.where(np.abs(e) < band, st["int"] + kidt * e, st["int"])
+        v = ff + kp * e + integ - kd_dt * (st["w"] - st["pw"])
+        sat = np.abs(v) > vmax
+        st["int"] = np.where(sat & (np.sign(e) == np.sign(v)), st["int"], integ)
+        ctrl[:, motors] = np.clip(v, -vmax, vmax)
+        batch.step()
+        c = np.floor(qpos[:, wheels] * kc)
+        st["pw"], st["w"] = st["w"], (c - st["ring"][st["j"]]) * k_speed
+        st["ring"][st["j"]] = c
+        st["j"] = (st["j"] + 1) % W
+        dc, st["prev"] = c - st["prev"], c
+        ds, dth = ks * (dc[:, 0] + dc[:, 1]), kth * (dc[:, 0] - dc[:, 1])
+        odo = st["odo"]
+        mid = odo[:, 2] + 0.5 * dth
+        odo[:, 0] += ds * np.cos(mid)
+        odo[:, 1] += ds * np.sin(mid)
+        odo[:, 2] += dth
+        trace[st["i"] % calls] = qpos
+        st["i"] += 1
+
+    return tick
+
+
+def batched(nsim: int, nthread: int, inner_loop: bool, seconds: float = 1.0) -> float:
+    """Robot-steps/s of `mujoco.batch` on nsim robots driving the bench arc from rest."""
     plant = MujocoPlant(0.5)
     hold_feedforward(plant)
     batch = Batch(plant.model, nsim=nsim, nthread=nthread)
     for field in ("qpos", "qvel", "ctrl"):
         setattr(batch, field, np.tile(getattr(plant.data, field), (nsim, 1)))
-    batch.step()  # warm-up
     calls = max(1, round(seconds / plant.dt))
-    best = 0.0
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(calls):
-            batch.step()
-        best = max(best, nsim * calls / (time.perf_counter() - t0))
-    return best
+    tick = _vectorised_tick(plant, batch, calls) if inner_loop else batch.step
+    tick()  # warm-up
+    t0 = time.perf_counter()
+    for _ in range(calls):
+        tick()
+    return nsim * calls / (time.perf_counter() - t0)
 
 
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="dwmr throughput", description=__doc__.splitlines()[0])
-    p.add_argument("--runs", type=count(1, "runs"), default=8, help="runs per measurement (8)")
+    p.add_argument("--runs", type=count(1, "runs"), default=16, help="runs per measurement (16)")
     p.add_argument("--workers", type=count(1, "processes"), default=os.cpu_count() or 1,
                    help="parallel workers (all cores)")
     p.add_argument("--rounds", type=count(1, "rounds"), default=3,
                    help="alternating rounds of every measurement, best reported (3)")
+    p.add_argument("--seconds", type=positive_number("simulated seconds"), default=1.0,
+                   help="simulated seconds per stepping measurement (1)")
     p.add_argument("--rrd", action="store_true", help="also write run.rrd and the figures")
     args = p.parse_args(argv)
     nthread = os.cpu_count() or 1
     samples = simulate(RunSpec(plant="kinematic")).samples  # the paper run's length, the same on both plants
     steps_per_run = round(samples * RunSpec().T / MujocoPlant(RunSpec().T).dt)
-    serial, parallel, one_thread = [], [], []
-    batched: dict[int, list[float]] = {n: [] for n in BATCH_SIZES}
+    serial, parallel, stepping = [], [], []
+    physics: dict[int, list[float]] = {n: [] for n in BATCH_SIZES}
+    looped: dict[int, list[float]] = {n: [] for n in BATCH_SIZES}
     for _ in range(args.rounds):  # alternating, so that a disturbed stretch of time hits every figure alike
         serial.append(runs_per_minute(args.runs, 1, args.rrd))
         parallel.append(runs_per_minute(args.runs, args.workers, args.rrd))
-        one_thread.append(batched_physics(BATCH_SIZES[1], 1, repeats=1))
+        stepping.append(plant_in_processes(args.workers, args.seconds))
         for n in BATCH_SIZES:
-            batched[n].append(batched_physics(n, nthread, repeats=1))
-    serial_best, parallel_best = max(serial), max(parallel)
-    best_n = max(BATCH_SIZES, key=lambda n: max(batched[n]))
-    bound = 60.0 * max(batched[best_n]) / steps_per_run
+            physics[n].append(batched(n, nthread, False, args.seconds))
+            looped[n].append(batched(n, nthread, True, args.seconds))
+    to_runs = 60.0 / steps_per_run
+    s_best, p_best = max(serial), max(parallel)
     print(f"paper run on MuJoCo (70.5 s simulated, {steps_per_run} physics steps)"
           f"{' with run.rrd and figures' if args.rrd else ''}; {args.runs} runs per figure, best of {args.rounds} rounds")
-    print(f"serial:   {serial_best:7.1f} runs/min  (rounds: {', '.join(f'{x:.1f}' for x in serial)})")
-    print(f"parallel: {parallel_best:7.1f} runs/min  on {args.workers} worker processes, x{parallel_best / serial_best:.2f} "
+    print(f"serial:   {s_best:7.1f} runs/min  (rounds: {', '.join(f'{x:.1f}' for x in serial)})")
+    print(f"parallel: {p_best:7.1f} runs/min  on {args.workers} worker processes, x{p_best / s_best:.2f} "
           f"({nthread} cores; rounds: {', '.join(f'{x:.1f}' for x in parallel)})")
-    print(f"batched:  {bound:7.1f} runs/min at most: mujoco.batch, physics alone, voltages held, "
-          f"{best_n} robots per call on {nthread} threads ({max(batched[best_n]):.0f} robot-steps/s; "
-          f"{max(one_thread):.0f} on 1 thread)")
-    if bound <= parallel_best:
-        print("          batching is not faster here: batched physics alone is slower than the whole plant in processes")
+    print(f"stepping alone, robot-steps/s (as paper runs/min, no per-run work):")
+    print(f"  the plant in {args.workers} processes  {max(stepping):8.0f} ({to_runs * max(stepping):6.1f})")
+    print(f"  mujoco.batch on {nthread} threads:")
+    for n in BATCH_SIZES:
+        print(f"  {n:6d} robots: physics alone {max(physics[n]):8.0f} ({to_runs * max(physics[n]):6.1f}), "
+              f"with a vectorised inner loop {max(looped[n]):8.0f} ({to_runs * max(looped[n]):6.1f})")
+    best = max(max(v) for v in looped.values())
+    ratio = best / max(stepping)
+    noise = max(stepping) / min(stepping) - 1.0  # how far apart one figure's own rounds came out
+    if ratio > 1.0 + noise:
+        verdict = "batching is faster here"
+    elif ratio < 1.0 / (1.0 + noise):
+        verdict = "batching is slower here"
     else:
-        print(f"          a batched plant could be faster than the processes by at most x{bound / parallel_best:.2f}, "
-              "less the vectorised inner loop it would add")
+        verdict = "no difference that this machine's noise can show"
+    print(f"batched stepping with its inner loop is x{ratio:.2f} the plant's in {args.workers} processes, "
+          f"whose own rounds differ by {100 * noise:.0f} %: {verdict}")
     return 0
 
 

@@ -116,3 +116,10 @@ def test_bench_prints_its_figures():
     assert res.returncode == 0, res.stderr
     for label in ("raw mj_step", "full plant", "ratio plant/raw", "paper run", "writing run.rrd"):
         assert label in res.stdout
+
+
+def test_throughput_prints_its_figures():
+    res = dwmr("throughput", "--runs", "2", "--rounds", "1", "--seconds", "0.05")
+    assert res.returncode == 0, res.stderr
+    for label in ("serial:", "parallel:", "the plant in", "vectorised inner loop", "batched stepping"):
+        assert label in res.stdout
