@@ -63,3 +63,21 @@ def count(minimum: int, what: str):
         return value
 
     return parse
+
+
+def assignment(what: str):
+    """NAME=VALUE with VALUE a number, an integer for NAME `seed`, or comma-separated numbers."""
+    def parse(text: str) -> tuple[str, object]:
+        name, sep, value = text.partition("=")
+        name = name.strip()
+        try:
+            if not (sep and name):
+                raise ValueError
+            if name == "seed":
+                return name, int(value)
+            parts = [float(v) for v in value.split(",")]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected NAME=VALUE ({what}), got {text!r}") from None
+        return name, parts[0] if len(parts) == 1 else tuple(parts)
+
+    return parse

@@ -10,7 +10,7 @@ import sys
 import time
 from pathlib import Path
 
-from dwmr.arguments import Parser, number, numbers
+from dwmr.arguments import Parser, assignment, number, numbers
 from dwmr.gains import PAPER_POLES, Poles
 from dwmr.references import PATHS
 from dwmr.spec import CONTROLLERS, PLANTS, RunSpec, execute, summary
@@ -39,6 +39,10 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--poles-et1", type=numbers(1, "one pole in (0, 1)"), default=PAPER_POLES.et1, metavar="P")
     r.add_argument("--printed-gains", action="store_true",
                    help="use Section 5.2's gains as printed (unsigned; they violate Assumption 4.1)")
+    r.add_argument("--fault", type=assignment("a field of dwmr.prototype.faults.Faults"), action="append",
+                   default=[], metavar="NAME=VALUE",
+                   help="a fault of the MuJoCo plant, repeatable: e.g. encoder_noise_counts=2, delay_s=0.05, "
+                        "slip_patch=X,Y,HX,HY,MU, seed=3 (names, units and ranges: dwmr/prototype/faults.py)")
     r.add_argument("--out", type=Path, default=None, help="run directory (default: runs/PATH-PLANT-TIMESTAMP)")
     r.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
     r.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
@@ -47,16 +51,31 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def _check_faults(faults: dict) -> None:
+    """Before the run: a bad fault is an input error, named as the option it came from."""
+    from dwmr.prototype.faults import Faults
+
+    try:
+        Faults.from_dict(faults)
+    except ValueError as exc:
+        raise ValueError(f"--fault {exc}") from None
+
+
 def main(argv: list[str] | None = None) -> int:
     args, rest = parser().parse_known_args(argv)
     if args.command in PASSTHROUGH:  # benchmarks parse their own options
         return importlib.import_module(PASSTHROUGH[args.command][0]).main(rest)
     if rest:
         parser().error(f"unrecognized arguments: {' '.join(rest)}")
+    faults = dict(args.fault)
+    if faults and args.plant != "mujoco":
+        parser().error(f"argument --fault: faults are options of the MuJoCo plant, got --plant {args.plant}")
     try:
         spec = RunSpec(path=args.path, plant=args.plant, controller=args.controller, T=args.T, eps=args.eps, init_error=args.init_error,
                        poles=Poles(e1=args.poles_e1, e2=args.poles_e2, et1=args.poles_et1),
-                       printed_gains=args.printed_gains)
+                       printed_gains=args.printed_gains, plant_options=faults)
+        if faults:
+            _check_faults(faults)
         out = args.out or Path("runs") / f"{spec.path}-{spec.plant}-{time.strftime('%Y%m%d-%H%M%S')}"
         metrics = execute(spec, out, rrd=not args.no_rrd, figures=not args.no_figures, progress=sys.stderr.isatty())
     except ValueError as exc:

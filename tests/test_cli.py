@@ -61,6 +61,12 @@ def test_run_paper_on_the_kinematic_plant_writes_the_run_directory(tmp_path):
         (["--init-error", "0,0"], "--init-error"),
         (["--out", "/proc/no/such/dir"], "--out"),
         (["--plant", "hovercraft"], "--plant"),
+        (["--fault", "delay_s=0.05"], "--fault"),  # on the kinematic plant
+        (["--plant", "mujoco", "--fault", "encoder_noise_counts=99"], "encoder_noise_counts"),
+        (["--plant", "mujoco", "--fault", "wobble=1"], "wobble"),
+        (["--plant", "mujoco", "--fault", "seed=1.5"], "--fault"),
+        (["--plant", "mujoco", "--fault", "slip_patch=1,2"], "slip_patch"),
+        (["--plant", "mujoco", "--fault", "delay_s=0.0005"], "delay_s"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_status_2(args, names):
@@ -123,3 +129,20 @@ def test_throughput_prints_its_figures():
     assert res.returncode == 0, res.stderr
     for label in ("serial:", "parallel:", "the plant in", "vectorised inner loop", "batched stepping"):
         assert label in res.stdout
+
+
+def test_a_fault_on_the_command_line_is_the_runs_fault(tmp_path):
+    """--fault NAME=VALUE is RunSpec(plant_options={NAME: VALUE}): the same run, number for number."""
+    from dwmr.spec import RunSpec, simulate
+
+    out = tmp_path / "run"
+    res = dwmr("run", "circle", "--out", str(out), "--no-rrd", "--no-figures",
+               "--fault", "encoder_noise_counts=1.5", "--fault", "seed=7", "--fault", "payload_pos=0.05,0,0.2",
+               "--fault", "payload_mass=2")
+    assert res.returncode == 0, res.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    options = {"encoder_noise_counts": 1.5, "seed": 7, "payload_pos": [0.05, 0.0, 0.2], "payload_mass": 2.0}
+    assert metrics["config"]["spec"]["plant_options"] == options
+    log = simulate(RunSpec(path="circle", plant_options=options))
+    assert metrics["max_position_error_true"] == pytest.approx(float(np.max(np.hypot(
+        log.signals["x1_true"] - log.signals["x1_d"], log.signals["x2_true"] - log.signals["x2_d"]))), rel=1e-15)
