@@ -11,7 +11,8 @@ stepping many copies of the robot per call on all cores' threads:
   with a vectorised inner loop - each tick the numpy operations a batched plant would add (PID
       with anti-windup and saturation, encoder counts, speed window, odometry, the 1 kHz trace).
       A cost model for this benchmark only, not a plant: it carries no faults and feeds no
-      controller, and the runs it would make are not written.
+      controller, and the runs it would make are not written (its odometry matches the plant's
+      to 1e-6 m, tested).
 Batching is faster when its stepping with the inner loop beats the plant's in processes.
 """
 from __future__ import annotations
@@ -62,56 +63,68 @@ def plant_in_processes(workers: int, seconds: float = 1.0) -> float:
         return sum(pool.map(_plant_alone, [seconds] * workers))
 
 
-def _vectorised_tick(plant: MujocoPlant, batch: Batch, calls: int):
-    """One 1 kHz tick for all robots of the batch, in numpy: the cost of a batched inner loop."""
-    lp, n = plant.loop, batch.nsim
-    qpos, ctrl = batch.bind("qpos"), batch.bind("ctrl")
-    wheels, motors = [plant._qr, plant._ql], [plant._cr, plant._cl]
-    kc, W, dt, vmax, band = plant._k_count, lp.speed_window, plant.dt, lp.motor.v_max, lp.integral_band
-    kp, kidt, kd_dt = lp.kp, lp.ki * dt, lp.kd / dt
-    k_speed = 1.0 / (plant._cpw * W * dt)
-    ks, kth = 0.5 * lp.wheel_radius / plant._cpw, 0.5 * lp.wheel_radius / (lp.half_axle * plant._cpw)
-    sp = np.tile(lp.setpoints(U1, U2), (n, 1))
-    ff = ctrl[:, motors].copy()
-    count = np.floor(qpos[:, wheels] * kc)
-    st = {"ring": np.repeat(count[None], W, axis=0), "j": 0, "w": np.zeros((n, 2)), "pw": np.zeros((n, 2)),
-          "int": np.zeros((n, 2)), "prev": count, "odo": np.zeros((n, 3)), "i": 0}
-    trace = np.empty((calls, n, qpos.shape[1]))
+class BatchedInnerLoop:
+    """One 1 kHz tick for every robot of a batch, in numpy: what a batched inner loop would cost.
 
-    def tick() -> None:
-        e = sp - st["w"]
-        integ = np.where(np.abs(e) < band, st["int"] + kidt * e, st["int"])
-        v = ff + kp * e + integ - kd_dt * (st["w"] - st["pw"])
-        sat = np.abs(v) > vmax
-        st["int"] = np.where(sat & (np.sign(e) == np.sign(v)), st["int"], integ)
-        ctrl[:, motors] = np.clip(v, -vmax, vmax)
-        batch.step()
-        c = np.floor(qpos[:, wheels] * kc)
-        st["pw"], st["w"] = st["w"], (c - st["ring"][st["j"]]) * k_speed
-        st["ring"][st["j"]] = c
-        st["j"] = (st["j"] + 1) % W
-        dc, st["prev"] = c - st["prev"], c
-        ds, dth = ks * (dc[:, 0] + dc[:, 1]), kth * (dc[:, 0] - dc[:, 1])
-        odo = st["odo"]
-        mid = odo[:, 2] + 0.5 * dth
-        odo[:, 0] += ds * np.cos(mid)
-        odo[:, 1] += ds * np.sin(mid)
-        odo[:, 2] += dth
-        trace[st["i"] % calls] = qpos
-        st["i"] += 1
+    The plant's PID with feed-forward, anti-windup and saturation, encoder counts, speed window,
+    odometry arc update and trace, as array operations on (nsim, 2); calling it steps the batch.
+    """
 
-    return tick
+    def __init__(self, plant: MujocoPlant, batch: Batch, trace_rows: int):
+        lp, n = plant.loop, batch.nsim
+        self.batch, self.qpos, self.ctrl = batch, batch.bind("qpos"), batch.bind("ctrl")
+        self.wheels, self.motors = [plant._qr, plant._ql], [plant._cr, plant._cl]
+        self.kc, self.W, self.vmax, self.band = plant._k_count, lp.speed_window, lp.motor.v_max, lp.integral_band
+        self.kp, self.kidt, self.kd_dt = lp.kp, lp.ki * plant.dt, lp.kd / plant.dt
+        self.k_speed = 1.0 / (plant._cpw * lp.speed_window * plant.dt)
+        self.ks = 0.5 * lp.wheel_radius / plant._cpw
+        self.kth = 0.5 * lp.wheel_radius / (lp.half_axle * plant._cpw)
+        self.sp = np.tile(lp.setpoints(U1, U2), (n, 1))
+        self.ff = self.ctrl[:, self.motors].copy()
+        self.prev = np.floor(self.qpos[:, self.wheels] * self.kc)
+        self.ring = np.repeat(self.prev[None], self.W, axis=0)
+        self.w, self.pw, self.integral = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
+        self.odo = np.zeros((n, 3))
+        self.trace = np.empty((trace_rows, n, self.qpos.shape[1]))
+        self.i = 0
+
+    def __call__(self) -> None:
+        e = self.sp - self.w
+        integral = np.where(np.abs(e) < self.band, self.integral + self.kidt * e, self.integral)
+        v = self.ff + self.kp * e + integral - self.kd_dt * (self.w - self.pw)
+        winding = (np.abs(v) > self.vmax) & (np.sign(e) == np.sign(v))
+        self.integral = np.where(winding, self.integral, integral)
+        self.ctrl[:, self.motors] = np.clip(v, -self.vmax, self.vmax)
+        self.batch.step()
+        c = np.floor(self.qpos[:, self.wheels] * self.kc)
+        j = self.i % self.W
+        self.pw, self.w = self.w, (c - self.ring[j]) * self.k_speed
+        self.ring[j] = c
+        dc, self.prev = c - self.prev, c
+        ds, dth = self.ks * (dc[:, 0] + dc[:, 1]), self.kth * (dc[:, 0] - dc[:, 1])
+        mid = self.odo[:, 2] + 0.5 * dth
+        self.odo[:, 0] += ds * np.cos(mid)
+        self.odo[:, 1] += ds * np.sin(mid)
+        self.odo[:, 2] += dth
+        self.trace[self.i % len(self.trace)] = self.qpos
+        self.i += 1
 
 
-def batched(nsim: int, nthread: int, inner_loop: bool, seconds: float = 1.0) -> float:
-    """Robot-steps/s of `mujoco.batch` on nsim robots driving the bench arc from rest."""
+def batch_at_rest(nsim: int, nthread: int) -> tuple[MujocoPlant, Batch]:
+    """nsim copies of the robot at rest with `dwmr bench`'s feed-forward voltages, and their plant."""
     plant = MujocoPlant(0.5)
     hold_feedforward(plant)
     batch = Batch(plant.model, nsim=nsim, nthread=nthread)
     for field in ("qpos", "qvel", "ctrl"):
         setattr(batch, field, np.tile(getattr(plant.data, field), (nsim, 1)))
+    return plant, batch
+
+
+def batched(nsim: int, nthread: int, inner_loop: bool, seconds: float = 1.0) -> float:
+    """Robot-steps/s of `mujoco.batch` on nsim robots driving the bench arc from rest."""
+    plant, batch = batch_at_rest(nsim, nthread)
     calls = max(1, round(seconds / plant.dt))
-    tick = _vectorised_tick(plant, batch, calls) if inner_loop else batch.step
+    tick = BatchedInnerLoop(plant, batch, calls) if inner_loop else batch.step
     tick()  # warm-up
     t0 = time.perf_counter()
     for _ in range(calls):

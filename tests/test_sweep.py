@@ -77,20 +77,16 @@ def test_a_spec_listed_twice_is_run_once(tmp_path):
 def test_the_batched_cost_model_does_the_plants_work():
     """`dwmr throughput`'s batched inner loop is only worth timing if it drives the robots as the
     plant does: after 1 s on the bench arc every robot's wheels turn at the PID's setpoints
-    (within 2 %, the inner loop's settling tolerance) and the robots, started alike, stay alike."""
+    (within 2 %, the inner loop's settling tolerance), the robots, started alike, stay alike, and
+    their odometry is the plant's own under the same command (to 1e-6 m: the same physics and
+    counts; the two differ only in floating-point order)."""
     import numpy as np
-    from mujoco.batch import Batch
 
-    from dwmr.bench import U1, U2, hold_feedforward
-    from dwmr.prototype.plant import MujocoPlant
-    from dwmr.throughput import _vectorised_tick
+    from dwmr.bench import U1, U2
+    from dwmr.throughput import BatchedInnerLoop, batch_at_rest
 
-    plant = MujocoPlant(0.5)
-    hold_feedforward(plant)
-    batch = Batch(plant.model, nsim=4, nthread=1)
-    for field in ("qpos", "qvel", "ctrl"):
-        setattr(batch, field, np.tile(getattr(plant.data, field), (4, 1)))
-    tick = _vectorised_tick(plant, batch, 1000)
+    plant, batch = batch_at_rest(4, 1)
+    tick = BatchedInnerLoop(plant, batch, 1000)
     for _ in range(1000):
         tick()
     m = plant.model
@@ -98,3 +94,6 @@ def test_the_batched_cost_model_does_the_plants_work():
     wheel = [m.jnt_dofadr[m.joint(name).id] for name in ("right_wheel", "left_wheel")]
     np.testing.assert_allclose(qvel[:, wheel], np.tile(plant.loop.setpoints(U1, U2), (4, 1)), rtol=0.02)
     np.testing.assert_array_equal(qvel, np.tile(qvel[0], (4, 1)))
+    plant.reset(np.zeros(3))
+    measured = [plant.hold(U1, U2) for _ in range(2)][-1].measured
+    np.testing.assert_allclose(tick.odo, np.tile(measured, (4, 1)), atol=1e-6)
