@@ -17,8 +17,8 @@ from dwmr.spec import CONTROLLERS, PLANTS, RunSpec, execute, summary
 
 
 PASSTHROUGH = {
-    "bench": ("dwmr.bench", "steps/s of the MuJoCo plant against raw mj_step"),
-    "throughput": ("dwmr.throughput", "paper runs per minute, serial and parallel"),
+    "bench": ("dwmr.bench", "steps/s of the MuJoCo plant against raw mj_step; the paper run and its recording"),
+    "throughput": ("dwmr.throughput", "paper runs per minute, serial and parallel; processes against mujoco.batch"),
 }
 
 
