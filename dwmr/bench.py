@@ -10,7 +10,7 @@ Each is repeated `--repeats` times, alternating, and the best (least disturbed) 
 reported: other processes on a shared machine only ever slow a run down. The median of the
 ratios of adjacent pairs is printed beside it, as a check less sensitive to one lucky run.
 
-Then the whole paper run (70.5 s simulated on MuJoCo) is timed, best of `--paper-repeats`,
+Then the whole paper run (71 s simulated on MuJoCo) is timed, best of `--paper-repeats`,
 with the time to write its `run.rrd` beside it: the cost of recording, against issue 4's targets
 (at least 40 times real time; recording well under 10 % on top).
 """

@@ -1,13 +1,16 @@
-"""Reference paths as poses at the sample times, generated with the exact model (eq. 5).
+"""Reference paths: a continuous-time trajectory, and its poses at the sample times.
 
-Each reference is built from piecewise-constant reference inputs (u1d, u2d), one pair per sample,
-and its poses are the exact model's response to them: the kinematic plant can then follow it
-exactly (NOTES.md, "Outputs and the reference"). The laws need the desired outputs up to three
+Each path is a continuous trajectory (a curve and a smooth speed profile along it). Its poses at
+t = kT are generated with the exact model (eq. 5) from piecewise-constant inputs (u1d, u2d), one
+pair per sample, so the kinematic plant can follow them exactly (NOTES.md, "Outputs and the
+reference"); on lines and circular arcs those inputs are the arc length travelled over each sample
+divided by T, and the poses are the continuous trajectory's own. `rates` holds the continuous
+trajectory's speed, turn rate and acceleration at the sample instants: what a continuous-time
+law, emulated digitally, reads from its reference. The laws need the desired outputs up to three
 samples ahead, so every reference ends with PREVIEW samples at rest after its last sample.
 
-Speed profiles are sin^2 bells sampled at the sample instants: zero speed at the start and end
-of each segment (as in Section 5.2), zero acceleration there too, and sum(sin^2(pi j / n)) = n / 2
-makes the segment length exact for any n >= 2 samples.
+Speed profiles are sin^2 bells, v(t) = (2 L / D) sin^2(pi t / D) over a segment of length L and
+duration D: zero speed and acceleration at the start and end of each segment (as in Section 5.2).
 """
 from __future__ import annotations
 
@@ -25,6 +28,7 @@ class Reference:
     """Reference poses at t = kT for k = 0 .. last + PREVIEW; the run controls k = 0 .. last.
 
     inputs[k] = (u1d, u2d) held over [kT, (k+1)T); poses[k + 1] = step_exact(poses[k], inputs[k]).
+    rates[k] = (v, omega, v_dot) of the continuous trajectory at t = kT.
     The robot is taken to be at rest before k = 0, so xi1d[0] = theta0d[0].
     """
 
@@ -32,6 +36,7 @@ class Reference:
     T: float
     inputs: np.ndarray
     poses: np.ndarray
+    rates: np.ndarray
     geometry: dict = field(default_factory=dict)
 
     @property
@@ -58,32 +63,52 @@ class Reference:
 
     @classmethod
     def from_inputs(cls, name: str, T: float, inputs: np.ndarray, start: np.ndarray, geometry: dict,
-                    step=step_exact) -> "Reference":
-        """Integrate the exact model (or `step`) from `start`, then append PREVIEW samples at rest."""
-        if np.any(np.asarray(inputs)[0] != 0):
-            raise ValueError(f"reference {name!r} must start at rest: inputs[0] = (0, 0), got {inputs[0]}")
+                    rates: np.ndarray | None = None, step=step_exact) -> "Reference":
+        """Integrate the exact model (or `step`) from `start`, then append PREVIEW samples at rest.
+
+        rates: (v, omega, v_dot) at the samples 0 .. len(inputs); None takes the held inputs
+        (a trajectory that is piecewise constant in its inputs) and zero acceleration."""
         inputs = np.concatenate([np.asarray(inputs, dtype=float), np.zeros((PREVIEW, 2))])
         poses = np.empty((len(inputs) + 1, 3))
         poses[0] = start
         for k, u in enumerate(inputs):
             poses[k + 1] = step(poses[k], u, T)
-        return cls(name=name, T=float(T), inputs=inputs, poses=poses, geometry=geometry)
+        if rates is None:
+            rates = np.column_stack([np.vstack([inputs, np.zeros((1, 2))]), np.zeros(len(poses))])
+        else:
+            rates = np.concatenate([np.asarray(rates, dtype=float), np.zeros((len(poses) - len(rates), 3))])
+        if rates.shape != (len(poses), 3):
+            raise ValueError(f"reference {name!r}: rates must be (v, omega, v_dot) at the {len(inputs) - PREVIEW + 1} "
+                             f"samples of the path, got shape {rates.shape}")
+        return cls(name=name, T=float(T), inputs=inputs, poses=poses, rates=rates, geometry=geometry)
 
 
-def _bell(T: float, duration: float, what: str) -> np.ndarray:
-    """sin^2 speed profile of unit sum over round(duration / T) samples."""
+def _segment(T: float, duration: float, length: float, radius: float | None, what: str):
+    """Inputs and rates driving `length` metres in `duration` seconds on a sin^2 bell, straight or on
+    a left arc: u1d = (s((j + 1) T) - s(j T)) / T with s(t) = L (t / D - sin(2 pi t / D) / (2 pi)),
+    the arc length of the bell, so that each held arc ends exactly where the trajectory is."""
     n = int(round(duration / T))
     if n < 2:
         raise ValueError(f"--T = {T} s is too long for the {duration} s {what}: allowed T <= {duration / 2} s")
-    p = np.sin(np.pi * np.arange(n) / n) ** 2
-    return p / p.sum()
+    tau = np.arange(n + 1) / n
+    s = length * (tau - np.sin(2 * np.pi * tau) / (2 * np.pi))
+    u1 = np.diff(s) / T
+    D = n * T
+    v = 2 * length / D * np.sin(np.pi * tau[:-1]) ** 2
+    v_dot = 2 * np.pi * length / D**2 * np.sin(2 * np.pi * tau[:-1])
+    curvature = 0.0 if radius is None else 1.0 / radius
+    return np.stack([u1, u1 * curvature], axis=-1), np.stack([v, v * curvature, v_dot], axis=-1)
 
 
-def _segment(T: float, duration: float, length: float, radius: float | None, what: str) -> np.ndarray:
-    """Inputs driving `length` metres in `duration` seconds, straight or on a left arc."""
-    u1 = length / T * _bell(T, duration, what)
-    u2 = np.zeros_like(u1) if radius is None else u1 / radius
-    return np.stack([u1, u2], axis=-1)
+def _from_rest(*segments) -> tuple[np.ndarray, np.ndarray]:
+    """One sample at rest, then the segments' inputs and rates one after the other.
+
+    The trajectory starts at t = T, after a sample at rest: its first held input is already > 0,
+    and a law with an integrator on the speed (the Euler design, DFL) starts from rest at k = 0.
+    """
+    rest = (np.zeros((1, 2)), np.zeros((1, 3)))
+    segments = (rest, *segments)
+    return np.concatenate([u for u, _ in segments]), np.concatenate([r for _, r in segments])
 
 
 def paper_path(T: float, line1: float = 2.0, radius: float = 1.5, line2: float = 2.0) -> Reference:
@@ -95,16 +120,14 @@ def paper_path(T: float, line1: float = 2.0, radius: float = 1.5, line2: float =
     arc xi2 + w2 ~ 2 u2d reaches 0.21 rad/s, four times eps = 0.05, so law w acts mid-arc while
     w~ takes the lines and the slow ends of the arc, the alternation of the paper's Fig. 6.
     """
-    inputs = np.concatenate(
-        [
-            _segment(T, 20.0, line1, None, "first line"),
-            _segment(T, 30.0, radius * np.pi / 2, radius, "arc"),
-            _segment(T, 20.0, line2, None, "second line"),
-        ]
+    inputs, rates = _from_rest(
+        _segment(T, 20.0, line1, None, "first line"),
+        _segment(T, 30.0, radius * np.pi / 2, radius, "arc"),
+        _segment(T, 20.0, line2, None, "second line"),
     )
     geometry = {"line1_m": line1, "arc_radius_m": radius, "arc_angle_rad": np.pi / 2, "line2_m": line2,
                 "segment_durations_s": [20.0, 30.0, 20.0]}
-    return Reference.from_inputs("paper", T, inputs, np.zeros(3), geometry)
+    return Reference.from_inputs("paper", T, inputs, np.zeros(3), geometry, rates)
 
 
 def circle(T: float, radius: float = 0.5, duration: float = 14.0) -> Reference:
@@ -113,9 +136,9 @@ def circle(T: float, radius: float = 0.5, duration: float = 14.0) -> Reference:
     Defaults give peaks of 0.45 m/s and 0.90 rad/s (T u2 = 0.45 rad at T = 0.5 s): a path on
     which the sampling period matters.
     """
-    inputs = _segment(T, duration, 2 * np.pi * radius, radius, "circle")
+    inputs, rates = _from_rest(_segment(T, duration, 2 * np.pi * radius, radius, "circle"))
     geometry = {"radius_m": radius, "duration_s": duration}
-    return Reference.from_inputs("circle", T, inputs, np.zeros(3), geometry)
+    return Reference.from_inputs("circle", T, inputs, np.zeros(3), geometry, rates)
 
 
 def figure8(T: float, a: float = 1.0, b: float = 0.63, duration: float = 30.0) -> Reference:
@@ -127,7 +150,9 @@ def figure8(T: float, a: float = 1.0, b: float = 0.63, duration: float = 30.0) -
     tangent at the next sample and u1d makes the chord as long as the curve's chord: the exact
     model then stays on the curve to O(T^2) (the chord directions differ by that much) and the
     reference is exactly feasible. The first sample is held at rest, as the controller's dynamic
-    extension starts there (xi2 = 0). Defaults: a 2 m x 0.63 m figure with peaks of 0.50 m/s (at the crossing) and 0.92 rad/s.
+    extension starts there (xi2 = 0). Defaults: a 2 m x 0.63 m figure with peaks of 0.50 m/s (at
+    the crossing) and 0.92 rad/s. Rates are the curve's own: v = |p'| s', omega = theta' s',
+    v_dot = (p' . p'') / |p'| s'^2 + |p'| s'', with p' = dp/ds, theta the tangent's angle.
     """
     n = int(round(duration / T))
     if n < 8:
@@ -142,8 +167,17 @@ def figure8(T: float, a: float = 1.0, b: float = 0.63, duration: float = 30.0) -
     u1 = chord / (2 * psi(u2, T))
     inputs = np.concatenate([np.zeros((1, 2)), np.stack([u1, u2], axis=-1)])
     start = np.array([0.0, 0.0, heading[0]])
+    D = n * T
+    s_dot = 2 * np.pi * (1 - np.cos(2 * np.pi * tau)) / D
+    s_ddot = 4 * np.pi**2 * np.sin(2 * np.pi * tau) / D**2
+    d1 = np.stack([a * np.cos(s), b * np.cos(2 * s)], axis=-1)
+    d2 = np.stack([-a * np.sin(s), -2 * b * np.sin(2 * s)], axis=-1)
+    norm = np.linalg.norm(d1, axis=-1)
+    turn = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / norm**2  # d theta / ds
+    rates = np.stack([norm * s_dot, turn * s_dot, np.sum(d1 * d2, axis=-1) / norm * s_dot**2 + norm * s_ddot], axis=-1)
+    rates = np.concatenate([np.zeros((1, 3)), rates])  # the sample at rest, then the curve from its start
     geometry = {"curve": "lemniscate of Gerono", "a_m": a, "b_m": b, "duration_s": duration}
-    return Reference.from_inputs("figure8", T, inputs, start, geometry)
+    return Reference.from_inputs("figure8", T, inputs, start, geometry, rates)
 
 
 PATHS = {"paper": paper_path, "circle": circle, "figure8": figure8}

@@ -158,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
             looped[n].append(batched(n, nthread, True, args.seconds))
     to_runs = 60.0 / steps_per_run
     s_best, p_best = max(serial), max(parallel)
-    print(f"paper run on MuJoCo (70.5 s simulated, {steps_per_run} physics steps)"
+    print(f"paper run on MuJoCo ({steps_per_run / 1000:g} s simulated, {steps_per_run} physics steps)"
           f"{' with run.rrd and figures' if args.rrd else ''}; {args.runs} runs per figure, best of {args.rounds} rounds")
     print(f"serial:   {s_best:7.1f} runs/min  (rounds: {', '.join(f'{x:.1f}' for x in serial)})")
     print(f"parallel: {p_best:7.1f} runs/min  on {args.workers} worker processes, x{p_best / s_best:.2f} "

@@ -4,9 +4,9 @@ What is shown:
 - the Euler-model law is exact on the model it was designed on, obeys its error recursion there,
   and on the exact plant makes an error that is its one-sample model mismatch passed through that
   recursion (so it grows with T);
-- the emulated continuous-time laws (DFL, Kanayama) are exact from a zero error (their
-  feed-forward is the reference's own held inputs), and at small T correct an initial error at
-  the continuous-time rate they were tuned to.
+- the emulated continuous-time laws (DFL, Kanayama), fed the trajectory's instantaneous values at
+  the sample instants, are not exact from a zero error: the error is first order in T; and at
+  small T they correct an initial error at the continuous-time rate they were tuned to.
 """
 import json
 import math
@@ -148,36 +148,44 @@ def test_euler_law_drives_backwards_when_the_reference_does():
 
 @pytest.mark.parametrize("path", list(PATHS))
 @pytest.mark.parametrize("name", ["dfl", "kanayama"])
-def test_continuous_laws_from_zero_error_reproduce_the_reference_inputs(name, path):
-    """Derivation. At zero error both laws return the reference's held inputs: Kanayama's
-    v = vr cos 0 + 0, omega = wr + 0; DFL's feed-forward inverts to a = (u1d[k+1] - u1d[k]) / T and
-    omega = u1d u2d / xi = u2d with xi = u1d[k] (by induction on the integrator, and omega = u2d in
-    the fallback near xi = 0). The reference is the exact model's response to those inputs, so by
-    induction the error stays at round-off, at any T (the bound of the brief's ZOH perturbation is
-    zero here: the reference is piecewise constant in its inputs, so held inputs lose nothing)."""
-    T = 0.02
+def test_continuous_laws_from_zero_error_are_first_order_in_T(name, path):
+    """Derivation. At zero error both laws return the trajectory's instantaneous velocities at kT
+    (Kanayama: v = vr, omega = wr; DFL: its integrator xi advances by T vd_dot), while the exact
+    model needs the held inputs, the mean velocities over the sample: they differ by
+    vd_dot T / 2 + O(T^2). Each sample then leaves a residue O(T^2), and over the O(1 / T) samples of a
+    run the error is first order in T, as for a forward-Euler step: doubling T doubles it (to 5 %
+    at T = 0.01, 0.02 s, where the second-order terms are below 1 % of the first), and it is far from
+    round-off. The exact design on the same references stays at round-off (test_tracking)."""
+    errs = [np.abs(position_error(closed_loop(BASELINES[name](T), make_reference(path, T)))).max()
+            for T in (0.01, 0.02)]
+    assert errs[0] > 1e-4
+    assert errs[1] / errs[0] == pytest.approx(2.0, rel=0.05)
+
+
+def with_and_without_error(controller, path, T, init_error):
+    """The signals of a run with an initial error and of the same run from zero error: their
+    difference is the response to the initial error alone, to first order in both."""
     ref = make_reference(path, T)
-    log = closed_loop(BASELINES[name](T), ref)
-    s = log.signals
-    assert np.abs(position_error(log)).max() < 1e-9 and np.abs(s["e3"]).max() < 1e-9
-    np.testing.assert_allclose(s["u1"], ref.inputs[: len(s["u1"]), 0], atol=1e-12)
-    np.testing.assert_allclose(s["u2"], ref.inputs[: len(s["u2"]), 1], atol=1e-9)
+    with_e0 = closed_loop(controller(T), ref, init_error=init_error).signals
+    nominal = closed_loop(controller(T), ref).signals
+    return with_e0, nominal
 
 
 @pytest.mark.parametrize("path,until", [("paper", 19.0), ("circle", None), ("figure8", None)])
 def test_dfl_corrects_an_initial_error_at_its_designed_rate(path, until):
     """In continuous time each position error obeys e'' + kd e' + kp e = 0 with e(0) = e0 and
     e'(0) = 0 (robot and reference at rest): e(t) = e0 (l2 e^{l1 t} - l1 e^{l2 t}) / (l2 - l1).
-    At T = 0.01 s the emulation must follow it to a few per cent of |e0|. On the paper path only the
+    At T = 0.01 s the emulation, less its zero-error run, must follow it to a few per cent of |e0|. On the paper path only the
     first line is compared: at its end the reference stops, xi passes near 0 with an error, and the
     law is singular there (see dwmr/baselines/dfl.py); the circle and figure-eight never stop."""
     T, e0 = 0.01, np.array([0.03, -0.04])
-    log = closed_loop(DFLController(T), make_reference(path, T), init_error=(*e0, 0.1))
-    t = log.signals["t"]
+    s, nominal = with_and_without_error(DFLController, path, T, (*e0, 0.1))
+    t = s["t"]
     keep = slice(None) if until is None else t <= until
     l1, l2 = np.roots([1.0, KD, KP])
     pred = np.outer((l2 * np.exp(l1 * t) - l1 * np.exp(l2 * t)) / (l2 - l1), e0)
-    dev = np.linalg.norm(position_error(log) - pred, axis=1)[keep]
+    got = np.column_stack([s["e1"] - nominal["e1"], s["e2"] - nominal["e2"]])
+    dev = np.linalg.norm(got - pred, axis=1)[keep]
     assert dev.max() < 0.05 * np.linalg.norm(e0)
     assert np.linalg.norm(pred[keep][-1]) < 0.6 * np.linalg.norm(e0)  # the error did decay
 
@@ -186,20 +194,21 @@ def test_dfl_corrects_an_initial_error_at_its_designed_rate(path, until):
 def test_kanayama_corrects_an_initial_error_at_its_designed_rate(init):
     """On a straight reference (the paper path's first line, heading 0, wr = 0) the linearized
     continuous-time error dynamics are e_x' = -kx e_x and (e_y, e_th)' = vr(t) [[0, 1], [-ky, -ktheta]]
-    (e_y, e_th), with vr(t) the reference's held speed: integrated exactly sample by sample, they
-    must match the emulated law at T = 0.01 s to 1 % of the initial error (plus the second-order
-    coupling omega e_y of a heading error into e_x)."""
+    (e_y, e_th), with vr(t) the trajectory's speed: integrated exactly sample by sample, they must
+    match the emulated law, less its zero-error run, at T = 0.01 s to 1 % of the initial error (plus
+    the second-order coupling omega e_y of a heading error into e_x)."""
     T = 0.01
     ref = make_reference("paper", T)
-    log = closed_loop(KanayamaController(T), ref, init_error=init)
-    s = log.signals
-    n = int(round(20.0 / T)) + 1
-    th, dx, dy = s["theta0"][:n], -s["e1"][:n], -s["e2"][:n]
-    got = np.column_stack([np.cos(th) * dx + np.sin(th) * dy, -np.sin(th) * dx + np.cos(th) * dy, -s["e3"][:n]])
+    s, nominal = with_and_without_error(KanayamaController, "paper", T, init)
+    n = int(round(20.0 / T)) + 2  # the sample at rest, then the first line
+    th = s["theta0"][:n]
+    dx, dy = -(s["e1"] - nominal["e1"])[:n], -(s["e2"] - nominal["e2"])[:n]
+    got = np.column_stack([np.cos(th) * dx + np.sin(th) * dy, -np.sin(th) * dx + np.cos(th) * dy,
+                           -(s["e3"] - nominal["e3"])[:n]])
     pred = np.empty((n, 3))
     pred[0] = -np.asarray(init)
     for k in range(n - 1):
-        vr = ref.inputs[k, 0]
+        vr = ref.rates[k, 0]
         pred[k + 1, 0] = pred[k, 0] * math.exp(-KX * T)
         pred[k + 1, 1:] = expm(vr * T * np.array([[0.0, 1.0], [-KY, -KTHETA]])) @ pred[k, 1:]
     scale = max(abs(init[0]), abs(init[1]), 0.2 * abs(init[2]))

@@ -27,7 +27,7 @@ def test_run_paper_on_the_kinematic_plant_writes_the_run_directory(tmp_path):
     assert set(METRIC_KEYS) <= set(metrics)
     assert set(metrics["gains"]) == {"k1", "k0", "m2", "m1", "m0", "kt0"}
     assert metrics["plant"] == "kinematic" and metrics["path"] == "paper" and metrics["T"] == 0.5
-    assert metrics["samples"] == 141 and metrics["duration_s"] == 70.5
+    assert metrics["samples"] == 142 and metrics["duration_s"] == 71.0  # a sample at rest, 70 s, the extra sample
     assert max(metrics["max_abs_error"].values()) < 1e-9
     assert metrics["law_counts"]["w"] + metrics["law_counts"]["w_tilde"] == metrics["samples"]
     with open(out / "signals.csv") as fh:

@@ -17,21 +17,18 @@ kp = 0.1026 * 0.1238 = 0.0127 1/s^2 and kd = 0.1026 + 0.1238 = 0.2263 1/s.
 
 Digital emulation. Every T the law is evaluated from the measured pose; (u1, u2) = (xi, omega) is
 held by the zero-order hold, and the integrator advances by forward Euler, xi += T a. The
-reference enters through its zero-order-hold inputs (Reference.inputs): at t = kT the desired
-position is poses[k], the desired velocity u1d[k] (cos thd, sin thd), and the desired acceleration
-ad (cos thd, sin thd) + u1d[k] u2d[k] (-sin thd, cos thd), with the tangential part taken as the
-forward difference ad = (u1d[k+1] - u1d[k]) / T: the step of u1d at the next sample, the one value
-with which the Euler-advanced integrator reproduces u1d (the reference's own tangential
-acceleration is a train of impulses at the sample instants). Consequence: at zero error the law
-returns exactly the reference inputs, so from a zero initial error it tracks the exact model at
-round-off for any T; the sampling shows in how errors are corrected.
+reference enters as a continuous-time law reads it, at the sample instant (Reference.rates): at
+t = kT the desired position is poses[k], the desired velocity vd (cos thd, sin thd), and the
+desired acceleration vd_dot (cos thd, sin thd) + vd wd (-sin thd, cos thd), with (vd, wd, vd_dot)
+the trajectory's at kT. At zero error the law returns these instantaneous values, not the held
+inputs that would carry the robot along the exact model's arc to the next sample: the sampling
+shows as an error that grows with T.
 
 Singularity at xi = 0 (Oriolo et al. discuss it: the unicycle cannot be steered by this law when
 it does not roll; the paper's robot starts every segment at rest). Here xi starts at 0 with the
 robot at rest, and while |xi| < xi_min (default 1e-3 m/s) the law switches to a different one for
-the angular velocity, omega = u2d[k] (the reference's, no feedback), while a is still the DFL
+the angular velocity, omega = wd (the reference's, no feedback), while a is still the DFL
 value (it needs no division): the PD drives the speed off zero, then the full law takes over.
-At zero error this fallback is also the reference input, so exactness is kept.
 """
 from __future__ import annotations
 
@@ -74,8 +71,7 @@ class DFLController:
     def reset(self, reference: Reference, pose: np.ndarray) -> None:
         check_reference(reference, self.T)
         self._ref = reference.poses.tolist()
-        self._u1d = reference.inputs[:, 0].tolist()
-        self._u2d = reference.inputs[:, 1].tolist()
+        self._rates = reference.rates.tolist()
         self._last = reference.last
         self._xi1, self._xi = float(pose[2]), 0.0  # at rest before k = 0
 
@@ -84,8 +80,7 @@ class DFLController:
         x1, x2, th = read_pose(k, pose)
         T, xi, kp, kd = self.T, self._xi, self.kp, self.kd
         xd, yd, thd = self._ref[k]
-        vd, wd = self._u1d[k], self._u2d[k]
-        ad = (self._u1d[k + 1] - vd) / T
+        vd, wd, ad = self._rates[k]
         cd, sd = math.cos(thd), math.sin(thd)
         c, s = math.cos(th), math.sin(th)
         v1 = ad * cd - vd * wd * sd + kp * (xd - x1) + kd * (vd * cd - xi * c)

@@ -19,10 +19,11 @@ ky = l1 l2 / v_nom^2 = 0.3175 1/m^2. The lateral rates scale with vr: at 0.45-0.
 circle and figure-eight peaks) they are 2.3-2.5 times faster, at the ends of every segment slower.
 
 Digital emulation. Every T the law is evaluated from the measured pose and held by the zero-order
-hold; the reference is the pose poses[k] and the velocities (vr, wr) = inputs[k] held by the
-reference over the same sample. At zero error the law returns exactly the reference inputs, so
-from a zero initial error it tracks the exact model at round-off for any T. No singularity: the
-law is defined everywhere (at vr = 0 only the longitudinal correction acts).
+hold, with the continuous trajectory's values at the sample instant: the pose poses[k] and the
+velocities (vr, wr) = rates[k] at t = kT. At zero error it returns those instantaneous
+velocities, not the held inputs that would carry the robot along the exact model's arc to the
+next sample: the sampling shows as an error that grows with T. No singularity: the law is
+defined everywhere (at vr = 0 only the longitudinal correction acts).
 """
 from __future__ import annotations
 
@@ -64,7 +65,7 @@ class KanayamaController:
     def reset(self, reference: Reference, pose: np.ndarray) -> None:
         check_reference(reference, self.T)
         self._ref = reference.poses.tolist()
-        self._inputs = reference.inputs.tolist()
+        self._rates = reference.rates[:, :2].tolist()
         self._last = reference.last
         self._xi1 = float(pose[2])
 
@@ -72,7 +73,7 @@ class KanayamaController:
         check_k(k, self._last)
         x1, x2, th = read_pose(k, pose)
         xd, yd, thd = self._ref[k]
-        vr, wr = self._inputs[k]
+        vr, wr = self._rates[k]
         c, s = math.cos(th), math.sin(th)
         dx, dy = xd - x1, yd - x2
         ex, ey, eth = c * dx + s * dy, -s * dx + c * dy, thd - th
