@@ -19,16 +19,21 @@ def load_study():
 
 
 @pytest.mark.parametrize("path", ["paper", "circle", "figure8"])
-def test_exact_design_is_at_round_off_for_every_T_and_euler_design_grows_with_T(path):
+def test_exact_design_is_at_round_off_for_every_T_and_the_others_grow_with_T(path):
+    """The paper's claim on the kinematic plant, zero initial error, the study's whole T grid: the
+    exact design at round-off; the Euler design and the emulated continuous-time laws far from
+    it, and worse at every longer T."""
     study = load_study()
-    euler = []
+    others = {c: [] for c in ("euler", "dfl", "kanayama")}
     for T in study.FULL["T"]:
         exact = simulate(RunSpec(path=path, plant="kinematic", T=T)).signals
         assert max(np.abs(exact[e]).max() for e in ("e1", "e2", "e3")) < 1e-9
-        s = simulate(RunSpec(path=path, plant="kinematic", controller="euler", T=T)).signals
-        euler.append(np.hypot(s["e1"], s["e2"]).max())
-    assert min(euler) > 1e-4  # far from round-off ...
-    assert np.all(np.diff(euler) > 0)  # ... and growing with T
+        for c, errs in others.items():
+            s = simulate(RunSpec(path=path, plant="kinematic", controller=c, T=T)).signals
+            errs.append(np.hypot(s["e1"], s["e2"]).max())
+    for c, errs in others.items():
+        assert min(errs) > 1e-4, c  # far from round-off ...
+        assert np.all(np.diff(errs) > 0), c  # ... and growing with T
 
 
 def test_quick_study_writes_its_tables(tmp_path):
