@@ -51,16 +51,6 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def _check_faults(faults: dict) -> None:
-    """Before the run: a bad fault is an input error, named as the option it came from."""
-    from dwmr.prototype.faults import Faults
-
-    try:
-        Faults.from_dict(faults)
-    except ValueError as exc:
-        raise ValueError(f"--fault {exc}") from None
-
-
 def main(argv: list[str] | None = None) -> int:
     args, rest = parser().parse_known_args(argv)
     if args.command in PASSTHROUGH:  # benchmarks parse their own options
@@ -74,8 +64,6 @@ def main(argv: list[str] | None = None) -> int:
         spec = RunSpec(path=args.path, plant=args.plant, controller=args.controller, T=args.T, eps=args.eps, init_error=args.init_error,
                        poles=Poles(e1=args.poles_e1, e2=args.poles_e2, et1=args.poles_et1),
                        printed_gains=args.printed_gains, plant_options=faults)
-        if faults:
-            _check_faults(faults)
         out = args.out or Path("runs") / f"{spec.path}-{spec.plant}-{time.strftime('%Y%m%d-%H%M%S')}"
         metrics = execute(spec, out, rrd=not args.no_rrd, figures=not args.no_figures, progress=sys.stderr.isatty())
     except ValueError as exc:

@@ -6,6 +6,8 @@ wrapped: it is an output of the controller (eq. 9) and must stay continuous.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -18,9 +20,11 @@ def psi(u2: np.ndarray | float, T: float) -> np.ndarray:
     return 0.5 * T * np.sinc(0.5 * T * np.asarray(u2, dtype=float) / np.pi)
 
 
-def _check_T(T: float) -> None:
-    if not (np.isfinite(T) and T > 0):
+def check_period(T: float) -> float:
+    """T as a float; ValueError unless it is a finite number > 0 (a sampling period, s)."""
+    if isinstance(T, bool) or not isinstance(T, (int, float, np.number)) or not (math.isfinite(T) and T > 0):
         raise ValueError(f"T must be a finite period > 0 s, got {T}")
+    return float(T)
 
 
 def step_exact(pose: np.ndarray, u: np.ndarray, T: float) -> np.ndarray:
@@ -28,7 +32,7 @@ def step_exact(pose: np.ndarray, u: np.ndarray, T: float) -> np.ndarray:
 
     pose (..., 3), u (..., 2), broadcast together; returns (..., 3).
     """
-    _check_T(T)
+    check_period(T)
     pose = np.asarray(pose, dtype=float)
     u = np.asarray(u, dtype=float)
     u1, u2 = u[..., 0], u[..., 1]
@@ -43,7 +47,7 @@ def step_exact(pose: np.ndarray, u: np.ndarray, T: float) -> np.ndarray:
 
 def step_euler(pose: np.ndarray, u: np.ndarray, T: float) -> np.ndarray:
     """Pose after T seconds by forward Euler on eq. 1 (the approximate model)."""
-    _check_T(T)
+    check_period(T)
     pose = np.asarray(pose, dtype=float)
     u = np.asarray(u, dtype=float)
     u1, u2 = u[..., 0], u[..., 1]

@@ -14,7 +14,7 @@ import numpy as np
 
 from dwmr.controller import Action, ControlFailure
 from dwmr.gains import PAPER_POLES, Gains, Poles
-from dwmr.kinematics import psi
+from dwmr.kinematics import check_period, psi
 from dwmr.references import Reference
 
 MODES = ("commuted", "w", "w_tilde")
@@ -37,8 +37,7 @@ class CommutedController:
 
     def __init__(self, T: float, poles: Poles = PAPER_POLES, eps: float = 0.05, mode: str = "commuted",
                  gains: Gains | None = None):
-        if not (math.isfinite(T) and T > 0):
-            raise ValueError(f"T must be a finite period > 0 s, got {T}")
+        T = check_period(T)
         if not (math.isfinite(eps) and eps > 0):
             raise ValueError(f"eps must be a finite threshold > 0 rad/s, got {eps}")
         if mode not in MODES:

@@ -11,7 +11,7 @@ from typing import Protocol
 
 import numpy as np
 
-from dwmr.kinematics import step_euler, step_exact
+from dwmr.kinematics import check_period, step_euler, step_exact
 
 MODELS = {"exact": step_exact, "euler": step_euler}
 
@@ -63,11 +63,10 @@ class KinematicPlant:
     trace_columns: tuple[str, ...] = ()
 
     def __init__(self, T: float, model: str = "exact"):
-        if not T > 0:
-            raise ValueError(f"T must be > 0 s, got {T}")
+        T = check_period(T)
         if model not in MODELS:
             raise ValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
-        self.T, self.model = float(T), model
+        self.T, self.model = T, model
         self._step = MODELS[model]
         self._pose = np.zeros(3)
 

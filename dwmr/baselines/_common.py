@@ -23,12 +23,6 @@ PAPER_E2 = (0.95, 0.94, 0.1)
 RATES = tuple(-math.log(p) / T_PAPER for p in PAPER_E2[:2])  # rad/s: (0.10259, 0.12375)
 
 
-def check_T(T: float) -> float:
-    if not (isinstance(T, (int, float)) and math.isfinite(T) and T > 0):
-        raise ValueError(f"T must be a finite period > 0 s, got {T}")
-    return float(T)
-
-
 def check_positive(name: str, value: float, unit: str) -> float:
     """A gain that must be finite and > 0."""
     try:

@@ -37,8 +37,9 @@ import math
 import numpy as np
 
 from dwmr.baselines._common import RATES, T_PAPER, check_k, check_output, check_positive, check_reference, \
-    check_T, read_pose
+    read_pose
 from dwmr.controller import Action
+from dwmr.kinematics import check_period
 from dwmr.references import Reference
 
 KP = RATES[0] * RATES[1]  # 1/s^2
@@ -51,7 +52,7 @@ class DFLController:
     name = "dfl"
 
     def __init__(self, T: float, kp: float = KP, kd: float = KD, xi_min: float = 1e-3):
-        self.T = check_T(T)
+        self.T = check_period(T)
         self.kp = check_positive("kp", kp, "1/s^2")
         self.kd = check_positive("kd", kd, "1/s")
         self.xi_min = check_positive("xi_min", xi_min, "m/s")

@@ -50,9 +50,10 @@ import math
 
 import numpy as np
 
-from dwmr.baselines._common import RATES, T_PAPER, check_k, check_output, check_reference, check_T, \
+from dwmr.baselines._common import RATES, T_PAPER, check_k, check_output, check_reference, \
     nearest_branch, read_pose
 from dwmr.controller import Action
+from dwmr.kinematics import check_period
 from dwmr.references import Reference
 
 
@@ -67,7 +68,7 @@ class EulerController:
     name = "euler"
 
     def __init__(self, T: float, poles: tuple[float, float] | None = None, q_rest: float = 1e-9):
-        self.T = check_T(T)
+        self.T = check_period(T)
         poles = default_poles(self.T) if poles is None else poles
         try:
             p = tuple(float(v) for v in poles)

@@ -32,8 +32,9 @@ import math
 import numpy as np
 
 from dwmr.baselines._common import RATES, T_PAPER, check_k, check_output, check_positive, check_reference, \
-    check_T, read_pose
+    read_pose
 from dwmr.controller import Action
+from dwmr.kinematics import check_period
 from dwmr.references import Reference
 
 V_NOM = 0.2  # m/s
@@ -48,7 +49,7 @@ class KanayamaController:
     name = "kanayama"
 
     def __init__(self, T: float, kx: float = KX, ky: float = KY, ktheta: float = KTHETA):
-        self.T = check_T(T)
+        self.T = check_period(T)
         self.kx = check_positive("kx", kx, "1/s")
         self.ky = check_positive("ky", ky, "1/m^2")
         self.ktheta = check_positive("ktheta", ktheta, "1/m")

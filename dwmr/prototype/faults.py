@@ -178,6 +178,11 @@ class Faults:
             kw["payload_pos"] = self.payload_pos
         return replace(params, **kw) if kw else params
 
+    @property
+    def scene(self) -> Faults:
+        """The faults that edit the scene tree (edit_mjcf), all others at their zero level."""
+        return Faults(castor_friction=self.castor_friction, slip_patch=self.slip_patch)
+
     def edit_mjcf(self, root) -> None:
         """Castor friction and the slip patch on a dm_control.mjcf scene tree (in place).
         Zero-level faults leave the tree untouched."""

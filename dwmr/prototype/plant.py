@@ -20,14 +20,13 @@ physics tick (1 kHz, see `trace_every`).
 from __future__ import annotations
 
 import copy
-import dataclasses
 import functools
 import math
 
 import mujoco
 import numpy as np
 
-from dwmr.kinematics import body_velocities
+from dwmr.kinematics import body_velocities, check_period
 from dwmr.plant import Hold, PlantFailure
 from dwmr.prototype.faults import Faults
 from dwmr.prototype.inner_loop import TWO_PI, InnerLoopParams
@@ -45,8 +44,7 @@ SETTLE_TIME = 1.0  # s of settling at construction to find the resting height an
 
 def ticks_per_sample(T: float, timestep: float) -> int:
     """T / timestep as an integer, or ValueError if T is not a positive integer multiple."""
-    if not (isinstance(T, (int, float)) and math.isfinite(T) and T > 0):
-        raise ValueError(f"T must be a finite period > 0 s, got {T}")
+    T = check_period(T)
     n = round(T / timestep)
     if n < 1 or abs(n * timestep - T) > 1e-9 * max(1.0, T):
         raise ValueError(
@@ -148,8 +146,7 @@ class MujocoPlant:
         self._nd = nd
 
         # a copy: battery sag writes the actuator gains of this plant's model
-        self.model = m = copy.copy(_compiled(params, dataclasses.replace(
-            Faults(), castor_friction=faults.castor_friction, slip_patch=faults.slip_patch)))
+        self.model = m = copy.copy(_compiled(params, faults.scene))
         self.data = d = mujoco.MjData(m)
         self._qr = int(m.jnt_qposadr[m.joint("right_wheel").id])
         self._ql = int(m.jnt_qposadr[m.joint("left_wheel").id])
