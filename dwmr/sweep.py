@@ -419,7 +419,8 @@ def run_study(prog: str, out: Path, specs: list[RunSpec], labels: list[dict], ta
     def name(base: str) -> Path:
         stem, dot, ext = base.partition(".")
         path = out / f"{stem}{suffix}{dot}{ext}"
-        written.append(path.name)
+        if path.name not in written:  # a table writer may name a file twice (write, then read back)
+            written.append(path.name)
         return path
 
     if finished:

@@ -116,7 +116,9 @@ DESIGNS: list[Design] = [
     Design("exact_robust, switch", "exact_robust", "preview",
            lambda T, lam: {**_robust(T, lam), "combine": "switch"}, tuned=False, commutes=True),
 ]
-BASELINES = ("euler", "dfl", "kanayama")  # controllers that are not exact-discrete designs
+# the controllers that are not the paper's or its robust variants: the paper's alternatives and the
+# trackers people use (the MPC too: it uses the exact model, but as a baseline's optimiser)
+BASELINES = ("euler", "dfl", "kanayama", "pure_pursuit", "rear_wheel", "lqr", "mpc")
 
 
 @dataclass(frozen=True)
@@ -319,8 +321,9 @@ def best_designs(rows: list[dict]) -> tuple[str, list[dict]]:
         ratios = []
         for name in ("exact_robust", "exact_point"):
             mine = [s for s in fair if s[1] == name]
-            row[name] = mine[0][0] / base[0][0] if mine and base else math.nan
-            ratios.append("" if math.isnan(row[name]) else f"{row[name]:.2f}")
+            # no baseline here: nothing to compare (None); the design failed or is absent: inf
+            row[name] = None if not base else mine[0][0] / base[0][0] if mine else math.inf
+            ratios.append("" if row[name] is None else f"{row[name]:.2f}")
         table.append(row)
         show = (lambda s: "" if s is None else f"{s[1]} ({s[2]}) {fmt(s[0])}")
         out.append(f"| {path} | {T:g} | {scenario} | {show(row['best'])} | {show(row['second'])} | "
@@ -359,10 +362,11 @@ def targets(rows: list[dict], design: str) -> list[tuple[str, bool, str]]:
         check("initial error: end error <= 1 cm", "initial_error", lambda p, T: 0.01, "final_position_error_true"),
     ]
     _, table = best_designs(rows)
-    worse = [f"{r['path']} T = {r['T']:g} {r['scenario']}: {r[design]:.2f}x" for r in table
+    compared = [r for r in table if r[design] is not None]
+    worse = [f"{r['path']} T = {r['T']:g} {r['scenario']}: {r[design]:.2f}x" for r in compared
              if not r[design] <= 1.2]
-    out.append((f"within 1.2x of the best baseline at every (path, T, scenario)", bool(table) and not worse,
-                f"{len(table)} cells; " + ("; ".join(worse) if worse else "all within")))
+    out.append(("within 1.2x of the best baseline at every (path, T, scenario)", bool(compared) and not worse,
+                f"{len(compared)} cells; " + ("; ".join(worse) if worse else "all within")))
     return out
 
 

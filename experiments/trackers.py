@@ -17,9 +17,7 @@ DIR/results.md (tracker x T tables per plant, scenario and path).
 from __future__ import annotations
 
 import argparse
-import csv
 import itertools
-import math
 import sys
 from pathlib import Path
 
@@ -79,16 +77,6 @@ def numbers_of(allowed: tuple[float, ...]):
     return parse
 
 
-def final_error(run_dir: Path) -> float:
-    """True position error at the last sample (after the transient from an initial error)."""
-    with open(run_dir / "signals.csv") as fh:
-        rows = list(csv.DictReader(fh))
-    if not rows:
-        return math.nan
-    last = rows[-1]
-    return math.hypot(float(last["x1_true"]) - float(last["x1_d"]), float(last["x2_true"]) - float(last["x2_d"]))
-
-
 def markdown(rows: list[dict]) -> str:
     Ts = sorted({float(r["T"]) for r in rows})
     out = ["# Trackers over the sampling period", "",
@@ -128,8 +116,6 @@ def main(argv: list[str] | None = None) -> int:
     labelled = grid(axes)
 
     def tables(rows: list[dict], name) -> None:
-        for r in rows:
-            r["final_position_error_true"] = final_error(args.out / "runs" / r["run"])
         write_table(rows, name("results.csv"))
         name("results.md").write_text(markdown(rows))
 

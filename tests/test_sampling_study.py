@@ -60,6 +60,26 @@ def test_tuning_picks_the_smallest_iae_and_never_a_failed_run():
     assert study.choose(rows) == {("a", 0.5): 0.5, ("a", 0.1): 0.25}
 
 
+def test_the_baseline_ratio_skips_cells_without_a_baseline_and_counts_a_failed_design_as_a_miss():
+    study = load_study()
+
+    def row(design, error, failure="", path="circle"):
+        return {"design": design, "gains": "matched", "scenario": "zero_error", "plant": "mujoco", "path": path,
+                "T": 0.5, "failure": failure, "max_position_error_true": error}
+
+    within = [row("kanayama, held", 0.004), row("exact_robust", 0.0045)]  # 1.125x
+    no_baseline = [row("exact_robust", 0.005, path="paper")]
+    _, table = study.best_designs(within + no_baseline)
+    assert {r["path"]: r["exact_robust"] for r in table} == {"circle": pytest.approx(1.125, rel=1e-12), "paper": None}
+    last = dict(t[:2] for t in study.targets(within + no_baseline, "exact_robust"))
+    assert last["within 1.2x of the best baseline at every (path, T, scenario)"]
+    failed = [row("mpc", 0.004), row("exact_robust", float("nan"), failure="sample 9: diverged")]
+    _, table = study.best_designs(failed)
+    assert table[0]["exact_robust"] == float("inf")
+    last = dict(t[:2] for t in study.targets(failed, "exact_robust"))
+    assert not last["within 1.2x of the best baseline at every (path, T, scenario)"]
+
+
 def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scenario(tmp_path):
     study = load_study()
     assert study.main(["--out", str(tmp_path), "--quick", "--workers", "2"]) == 0

@@ -233,11 +233,13 @@ def run_tests(tree: Path, pytest_args: list[str], timeout: float) -> tuple[str, 
 
 
 def _terminate(signum, frame):
+    print(f"mutate.py: stopped by {signal.Signals(signum).name}; the copy and its pytest are removed", file=sys.stderr)
     raise SystemExit(128 + signum)
 
 
 def main(argv: list[str] | None = None) -> int:
-    signal.signal(signal.SIGTERM, _terminate)  # a killed run removes its copy and its pytest
+    for signum in (signal.SIGINT, signal.SIGTERM):  # a stopped run removes its copy and its pytest, quietly
+        signal.signal(signum, _terminate)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", nargs="+", metavar="ID", help="run only these mutants")
     ap.add_argument("--e2e", action="store_true", help=f"run only the end-to-end tests ({', '.join(E2E)})")

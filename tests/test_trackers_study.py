@@ -1,0 +1,53 @@
+"""The trackers study (experiments/trackers.py) end to end on its quick grid: what its rows must show
+on the kinematic plant, where the maths is exact, and that its table is the CSV's numbers."""
+import csv
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+STUDY = Path(__file__).resolve().parents[1] / "experiments" / "trackers.py"
+ROUND_OFF = 1e-12  # m: a few hundred samples of double-precision arithmetic on poses of about 1 m
+
+
+def load_study():
+    spec = importlib.util.spec_from_file_location("trackers_study", STUDY)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_quick_trackers_study(tmp_path):
+    study = load_study()
+    assert study.main(["--out", str(tmp_path), "--quick", "--workers", "1"]) == 0
+    with open(tmp_path / "results.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    by = {(r["tracker"], r["variant"], r["plant"], r["scenario"]): r for r in rows}
+    expected = {(name, label, plant, scenario) for name in study.QUICK["trackers"]
+                for label, plants, _ in study.variants(name) for plant in plants for scenario in study.SCENARIOS}
+    assert set(by) == expected and len(rows) == len(expected)
+    assert not any(r["failure"] for r in rows)
+
+    def err(key, metric="max_position_error_true"):
+        return float(by[key][metric])
+
+    # on a circle at constant curvature pure pursuit's arc through the goal point is the circle
+    # itself: with the sample's mean speed (held) the kinematic robot stays on the reference to
+    # round-off; with the speed at kT (instantaneous) the speed ramp's first-order error remains
+    assert err(("pure_pursuit", "default, held", "kinematic", "zero_error")) < ROUND_OFF
+    assert err(("pure_pursuit", "default", "kinematic", "zero_error")) > 1e3 * ROUND_OFF
+    # the MPC's model is the exact discrete model: at zero error its first move is the reference input
+    for label in ("default", "matched"):
+        assert err(("mpc", label, "kinematic", "zero_error")) < ROUND_OFF
+    # from the initial error every design with an exact feed-forward (held speed, or the MPC's model)
+    # converges on the kinematic plant
+    init = math.hypot(*study.INIT_ERROR[:2])
+    for name, label, plant, scenario in by:
+        if plant == "kinematic" and scenario == "initial_error" and (label != "default" or name == "mpc"):
+            assert err((name, label, plant, scenario), "final_position_error_true") < 1e-3 * init, (name, label)
+    # the table shows the CSV's numbers (zero error: the max; initial error: the end error, in mm)
+    md = (tmp_path / "results.md").read_text()
+    for (name, label, plant, scenario), r in by.items():
+        metric = "max_position_error_true" if scenario == "zero_error" else "final_position_error_true"
+        assert f"| {name} | {label} | {1000 * float(r[metric]):.3g} |" in md
