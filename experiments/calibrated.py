@@ -89,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
             for calibrated in (False, True):
                 specs.append(RunSpec(path=PATH, controller=c, T=T, plant_options={"faults": faults} if faults else {},
                                      calibration=fitted.as_dict() if calibrated else None))
-                labels.append({**label, "calibrated": calibrated})
+                labels.append({**label, "design": c, "calibrated": calibrated})
 
     def tables(rows: list[dict], name) -> None:
         write_table(cal_rows, name("calibrations.csv"))
@@ -111,7 +111,7 @@ def summarise(rows: list[dict]) -> list[dict]:
 def markdown(summary: list[dict], controllers) -> str:
     """Median (max) over seeds, mm: nominal odometry -> calibrated, one column per design."""
     def cell(fault, level, c):
-        s = {x["calibrated"]: x for x in summary if (x["fault"], x["level"], x["controller"]) == (fault, level, c)}
+        s = {x["calibrated"]: x for x in summary if (x["fault"], x["level"], x["design"]) == (fault, level, c)}
 
         def mm(x):
             if x is None:

@@ -2,18 +2,23 @@
 
     python experiments/robustness.py --out DIR [--quick] [--workers N] [--backend ray [--address A]]
 
-For each fault at several levels and, where the fault has a random side, many seeds, it runs the
-paper's experiment setup (T = 0.5 s, eps = 0.05) on the paper path and the figure-eight with the
-paper's controller and the sampling study's baselines. A seed draws the fault's realisation: the
-encoder noise and missed counts, which wheel is larger and by how much within the level, the
-axle's sign, where the slip patch lies on the path, where the payload sits. Faults without a
-random side (floor friction, delay, battery sag, castor friction) run once per level.
-Writes DIR/runs (one run directory each), DIR/results.csv, DIR/results.md (median, 95th
-percentile and maximum true position error, failure rate) and DIR/fault_<name>.png.
+For each fault at several levels and, where the fault has a random side, several seeds, it runs
+the paper's experiment setup (T = 0.5 s) on the paper path and the figure-eight with every design
+of the sampling study at its matched bandwidth (experiments/sampling_period.py: lambda = 1 rad/s,
+the emulated laws with held feed-forward) and the paper's design as printed (its poles and
+eps = 0.05: the experiment of Section 5.2), column `design`. A seed draws the fault's
+realisation: the encoder noise and missed counts, which wheel is larger and by how much within
+the level, the axle's sign, where the slip patch lies on the path, where the payload sits; every
+design meets the same realisations. Faults without a random side (floor friction, delay,
+battery sag, castor friction, stiction, compensation) run once per level.
+Writes DIR/runs (one run directory each), DIR/results.csv, DIR/summary.csv, DIR/results.md
+(median, 95th percentile and maximum true position error, failure rate) and DIR/fault_<name>.png.
 """
 from __future__ import annotations
 
 import argparse
+import functools
+import importlib.util
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -22,7 +27,6 @@ import numpy as np
 
 from dwmr.arguments import Parser, count
 from dwmr.references import make_reference
-from dwmr.baselines import TRACKERS
 from dwmr.spec import RunSpec
 from dwmr.sweep import BACKENDS, run_study, write_table
 
@@ -69,13 +73,32 @@ FAULTS: dict[str, tuple[str, list, Callable, bool]] = {
     "compensation": ("identified / true friction", [1.0, 0.5, 0.0, 1.5],
                      lambda v, p, rng: {"compensation_ratio": v}, False),
 }
-# the paper's design and the sampling study's baselines with 8 seeds; the trackers of issue 16 with
-# the first 2 of the same realisations (their medians and maxima, no 95th percentile), so that the
-# study grows by a third (1336 -> 1808 runs), not by doubling
-FULL = dict(paths=("paper", "figure8"), controllers=("exact", "euler", "dfl", "kanayama"), seeds=8,
-            trackers=TRACKERS, tracker_seeds=2, faults=tuple(FAULTS), levels=None)
-QUICK = dict(paths=("paper",), controllers=("exact", "kanayama"), seeds=2, trackers=("mpc",), tracker_seeds=1,
-             faults=("encoder_noise", "delay"), levels=2)
+PAPER = "exact (paper)"  # the paper's design as printed; every other design at matched bandwidth
+MATCHED = ("exact_robust", "exact_point", "euler", "dfl, held", "kanayama, held", "pure_pursuit", "rear_wheel",
+           "lqr", "mpc")
+FULL = dict(paths=("paper", "figure8"), designs=(PAPER, *MATCHED), seeds=4, faults=tuple(FAULTS), levels=None)
+QUICK = dict(paths=("paper",), designs=(PAPER, "kanayama, held", "mpc"), seeds=2, faults=("encoder_noise", "delay"),
+             levels=2)
+
+
+@functools.cache
+def sampling_study():
+    """experiments/sampling_period.py: one definition of the designs and their matched bandwidth."""
+    spec = importlib.util.spec_from_file_location("dwmr_sampling_study",
+                                                  Path(__file__).resolve().with_name("sampling_period.py"))
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+def design_options(label: str) -> tuple[str, dict]:
+    """(controller, options at T) of a design: the paper's as printed, the others matched."""
+    if label == PAPER:
+        return "exact", {}
+    study = sampling_study()
+    d = next(d for d in study.DESIGNS if d.label == label)
+    return d.controller, d.at(T, study.LAMBDA_MATCHED)
 
 
 def choice_list(allowed: tuple[str, ...]):
@@ -90,32 +113,33 @@ def choice_list(allowed: tuple[str, ...]):
 
 
 def grid(axes: dict) -> list[tuple[dict, RunSpec]]:
-    """(labels, spec) for every run: the nominal once per path and controller, then the faults."""
+    """(labels, spec) for every run: the nominal once per path and design, then the faults."""
     out = []
-    seeds = {**{c: axes["seeds"] for c in axes["controllers"]}, **{c: axes["tracker_seeds"] for c in axes["trackers"]}}
     for path in axes["paths"]:
-        for c in seeds:
-            out.append(({"fault": "none", "level": 0.0, "seed": 0}, RunSpec(path=path, controller=c, T=T)))
+        for label in axes["designs"]:
+            controller, options = design_options(label)
+            run = dict(path=path, controller=controller, T=T, controller_options=options)
+            out.append(({"design": label, "fault": "none", "level": 0.0, "seed": 0}, RunSpec(**run)))
             for name in axes["faults"]:
                 unit, levels, realise, random = FAULTS[name]
                 for level in levels[: axes["levels"]]:
-                    for seed in range(seeds[c] if random else 1):
+                    for seed in range(axes["seeds"] if random else 1):
                         rng = np.random.default_rng([seed, levels.index(level), list(FAULTS).index(name)])
                         opts = {**realise(level, path, rng), "seed": seed}
-                        out.append(({"fault": name, "level": level, "seed": seed},
-                                    RunSpec(path=path, controller=c, T=T, plant_options={"faults": opts})))
+                        out.append(({"design": label, "fault": name, "level": level, "seed": seed},
+                                    RunSpec(**run, plant_options={"faults": opts})))
     return out
 
 
 def summarise(rows: list[dict]) -> list[dict]:
-    """Per fault, level, path and controller: error quantiles over seeds, and the failure rate."""
+    """Per fault, level, path and design: error quantiles over seeds, and the failure rate."""
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
-        groups.setdefault((r["fault"], r["level"], r["path"], r["controller"]), []).append(r)
+        groups.setdefault((r["fault"], r["level"], r["path"], r["design"]), []).append(r)
     out = []
     for (fault, level, path, c), rs in groups.items():
         ok = np.array([r["max_position_error_true"] for r in rs if not r["failure"]], dtype=float)
-        out.append({"fault": fault, "level": level, "path": path, "controller": c, "runs": len(rs),
+        out.append({"fault": fault, "level": level, "path": path, "design": c, "runs": len(rs),
                     "failure_rate": 1 - len(ok) / len(rs),
                     "median": float(np.median(ok)) if len(ok) else float("nan"),
                     "p95": float(np.percentile(ok, 95)) if len(ok) else float("nan"),
@@ -125,13 +149,14 @@ def summarise(rows: list[dict]) -> list[dict]:
 
 def markdown(summary: list[dict]) -> str:
     lines = ["# Robustness study", "",
-             f"MuJoCo plant, T = {T} s, eps = 0.05. True position error at the samples, in mm, over seeds.", ""]
+             f"MuJoCo plant, T = {T} s; {PAPER}: the paper's poles and eps = 0.05, every other design at "
+             "matched bandwidth (1 rad/s). Max true position error at the samples, in mm, over seeds.", ""]
     for fault in dict.fromkeys(s["fault"] for s in summary):
         unit = FAULTS[fault][0] if fault in FAULTS else ""
         lines += [f"## {fault}" + (f" ({unit})" if unit else ""), "",
-                  "| path | controller | level | runs | median | p95 | max | failed |", "|---" * 8 + "|"]
+                  "| path | design | level | runs | median | p95 | max | failed |", "|---" * 8 + "|"]
         for s in (s for s in summary if s["fault"] == fault):
-            lines.append(f"| {s['path']} | {s['controller']} | {s['level']:g} | {s['runs']} | "
+            lines.append(f"| {s['path']} | {s['design']} | {s['level']:g} | {s['runs']} | "
                          f"{1000 * s['median']:.3g} | {1000 * s['p95']:.3g} | {1000 * s['max']:.3g} | "
                          f"{100 * s['failure_rate']:.0f} % |")
         lines.append("")
@@ -139,12 +164,12 @@ def markdown(summary: list[dict]) -> str:
 
 
 def wide_table(summary: list[dict], path: str) -> str:
-    """Markdown, one row per fault and level, one column per controller: the median of the max
+    """Markdown, one row per fault and level, one column per design: the median of the max
     true position error over seeds in mm, the 95th percentile in brackets where the seeds differ,
     and the failure rate where runs failed (the README's table)."""
     rows = [s for s in summary if s["path"] == path]
-    controllers = list(dict.fromkeys(s["controller"] for s in rows))
-    cell = {(s["fault"], s["level"], s["controller"]): s for s in rows}
+    controllers = list(dict.fromkeys(s["design"] for s in rows))
+    cell = {(s["fault"], s["level"], s["design"]): s for s in rows}
     lines = ["| fault | level | " + " | ".join(controllers) + " |", "|---" * (len(controllers) + 2) + "|"]
     for fault, level in dict.fromkeys((s["fault"], s["level"]) for s in rows):
         unit = FAULTS[fault][0] if fault in FAULTS else ""
@@ -176,10 +201,10 @@ def plot(summary: list[dict], name) -> list[Path]:
         FigureCanvasAgg(fig)
         for i, path in enumerate(paths):
             ax = fig.add_subplot(1, len(paths), i + 1)
-            for j, c in enumerate(dict.fromkeys(s["controller"] for s in summary)):
-                nominal = [s for s in summary if s["fault"] == "none" and s["path"] == path and s["controller"] == c]
+            for j, c in enumerate(dict.fromkeys(s["design"] for s in summary)):
+                nominal = [s for s in summary if s["fault"] == "none" and s["path"] == path and s["design"] == c]
                 pts = sorted(nominal + [s for s in summary if s["fault"] == fault and s["path"] == path
-                                        and s["controller"] == c], key=lambda s: s["level"])
+                                        and s["design"] == c], key=lambda s: s["level"])
                 lv = [s["level"] for s in pts]
                 ax.plot(lv, [1000 * s["median"] for s in pts], marker="o", color=f"C{j}", label=f"{c} median")
                 ax.fill_between(lv, [1000 * s["median"] for s in pts], [1000 * s["p95"] for s in pts],
@@ -223,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.faults:
         axes["faults"] = args.faults
     if args.seeds:  # the same runs as the full grid's first seeds: a later full run reuses them
-        axes["seeds"], axes["tracker_seeds"] = min(axes["seeds"], args.seeds), min(axes["tracker_seeds"], args.seeds)
+        axes["seeds"] = min(axes["seeds"], args.seeds)
     labelled = grid(axes)
 
     def tables(rows: list[dict], name) -> None:
