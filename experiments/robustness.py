@@ -76,7 +76,7 @@ FAULTS: dict[str, tuple[str, list, Callable, bool]] = {
 PAPER = "exact (paper)"  # the paper's design as printed; every other design at matched bandwidth
 MATCHED = ("exact_robust", "exact_point", "euler", "dfl, held", "kanayama, held", "pure_pursuit", "rear_wheel",
            "lqr", "mpc")
-FULL = dict(paths=("paper", "figure8"), designs=(PAPER, *MATCHED), seeds=4, faults=tuple(FAULTS), levels=None)
+FULL = dict(paths=("paper", "figure8"), designs=(PAPER, *MATCHED), seeds=2, faults=tuple(FAULTS), levels=None)
 QUICK = dict(paths=("paper",), designs=(PAPER, "kanayama, held", "mpc"), seeds=2, faults=("encoder_noise", "delay"),
              levels=2)
 
@@ -165,8 +165,8 @@ def markdown(summary: list[dict]) -> str:
 
 def wide_table(summary: list[dict], path: str) -> str:
     """Markdown, one row per fault and level, one column per design: the median of the max
-    true position error over seeds in mm, the 95th percentile in brackets where the seeds differ,
-    and the failure rate where runs failed (the README's table)."""
+    true position error over seeds in mm, the largest in brackets where the seeds differ, and the
+    failure rate where runs failed (the README's table)."""
     rows = [s for s in summary if s["path"] == path]
     controllers = list(dict.fromkeys(s["design"] for s in rows))
     cell = {(s["fault"], s["level"], s["design"]): s for s in rows}
@@ -180,8 +180,8 @@ def wide_table(summary: list[dict], path: str) -> str:
                 cells.append("")
                 continue
             text = "failed" if s["failure_rate"] == 1 else f"{1000 * s['median']:.3g}"
-            if s["failure_rate"] < 1 and f"{1000 * s['p95']:.3g}" != text:
-                text += f" ({1000 * s['p95']:.3g})"
+            if s["failure_rate"] < 1 and f"{1000 * s['max']:.3g}" != text:
+                text += f" ({1000 * s['max']:.3g})"
             if 0 < s["failure_rate"] < 1:
                 text += f", {100 * s['failure_rate']:.0f} % failed"
             cells.append(text)
@@ -255,7 +255,7 @@ def main(argv: list[str] | None = None) -> int:
         write_table(rows, name("results.csv"))
         summary = summarise(rows)
         write_table(summary, name("summary.csv"))
-        wide = "".join(f"\n## {p} path: median (95th percentile) over seeds, mm\n\n{wide_table(summary, p)}"
+        wide = "".join(f"\n## {p} path: median (max) over seeds, mm\n\n{wide_table(summary, p)}"
                        for p in dict.fromkeys(s["path"] for s in summary))
         name("results.md").write_text(markdown(summary) + wide)
         plot(summary, name)

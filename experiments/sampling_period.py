@@ -135,10 +135,13 @@ SCENARIOS = {
     "encoder_noise": Scenario(faults={"encoder_noise_counts": NOISE_COUNTS}, plants=("mujoco",), seeded=True),
     "delay": Scenario(faults={"delay_s": DELAY_S}, plants=("mujoco",)),
 }
-# seeds of the noise scenario per gains column: 8 where the targets are checked (matched), 4 for tuned
-FULL = dict(T=(0.05, 0.1, 0.2, 0.5, 1.0), paths=("paper", "circle", "figure8"), seeds={"matched": 8, "tuned": 4},
+# seeds of the noise scenario: 8 for the designs whose targets are checked (at matched gains), 4 for
+# the others at matched gains, 2 for tuned (the seeds are the same realisations for every design)
+CHECKED = ("exact_robust", "exact_point")
+FULL = dict(T=(0.05, 0.1, 0.2, 0.5, 1.0), paths=("paper", "circle", "figure8"),
+            seeds={"checked": 8, "matched": 4, "tuned": 2},
             grid=LAMBDA_GRID, designs=None, paper_scenarios=("zero_error", "initial_error"))
-QUICK = dict(T=(0.5,), paths=("circle", "figure8"), seeds={"matched": 1, "tuned": 1}, grid=(0.5, 1.0, 2.0),
+QUICK = dict(T=(0.5,), paths=("circle", "figure8"), seeds={"checked": 1, "matched": 1, "tuned": 1}, grid=(0.5, 1.0, 2.0),
              designs=("exact", "exact_robust", "exact_point", "kanayama, held", "kanayama, instantaneous"),
              paper_scenarios=("zero_error",))
 
@@ -199,7 +202,8 @@ def evaluation_grid(axes: dict, tuned: dict[tuple[str, float], float]) -> list[t
                     options = d.paper if gains == "paper" else d.at(T, lam)
                     for name, sc in scenarios.items():
                         for plant in sc.plants:
-                            for seed in range(axes["seeds"][gains]) if sc.seeded else (None,):
+                            seeds = "checked" if gains == "matched" and d.label in CHECKED else gains
+                            for seed in range(axes["seeds"][seeds]) if sc.seeded else (None,):
                                 faults = {**sc.faults, **({"seed": seed} if seed is not None else {})}
                                 labels = {"design": d.label, "feedforward": d.feedforward, "gains": gains,
                                           "lambda": lam, "scenario": name, "seed": "" if seed is None else seed}
@@ -440,7 +444,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=count(1, "processes", maximum=256), default=None, help="worker processes (default: all cores)")
     p.add_argument("--force", action="store_true", help="recompute every run, finished or not")
     p.add_argument("--report", action="store_true", help="only rewrite the tables and figures from results.csv")
-    p.add_argument("--check", choices=("exact_robust", "exact_point"), default=None,
+    p.add_argument("--check", choices=CHECKED, default=None,
                    help="exit with status 1 unless this design meets every target of targets.md")
     args = p.parse_args(argv)
     axes = QUICK if args.quick else FULL
