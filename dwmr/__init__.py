@@ -7,3 +7,9 @@ import os
 # 1.6 ms per solve). This takes effect when dwmr is imported before numpy (the command line, the
 # sweep's workers); a user's own setting wins.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+# MuJoCo picks its OpenGL backend when it is first imported. On Linux dwmr renders (`--video`, the
+# Gymnasium environment's rgb_array) offscreen with EGL, which needs neither a display nor a GPU
+# (Mesa's software renderer); glfw, MuJoCo's default, needs a display. A user's own setting wins.
+if __import__("sys").platform.startswith("linux"):
+    os.environ.setdefault("MUJOCO_GL", "egl")

@@ -90,6 +90,15 @@ def parser(help_wanted: bool = True) -> argparse.ArgumentParser:
     r.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
     r.add_argument("--figure-format", default="png", metavar="FORMATS",
                    help="the figures' formats, comma-separated from png, pdf, svg (default: png)")
+    v = r.add_argument_group("video (MuJoCo plant; README 'Video')")
+    v.add_argument("--video", action="store_true",
+                   help="render the MuJoCo scene offscreen after the run: run.mp4 (H.264), and the video in run.rrd")
+    v.add_argument("--video-views", default=None, metavar="VIEWS",
+                   help="tracking (the MJCF's camera following the robot, default), top (above the paths), "
+                        "or tracking,top side by side")
+    v.add_argument("--video-fps", type=count(1, "frames per second", maximum=60), default=None, metavar="N",
+                   help="frames per second of simulated time (25)")
+    v.add_argument("--video-size", default=None, metavar="WxH", help="pixels of each view (640x360)")
     s = sub.add_parser("sweep", help="run a study grid (a TOML file) in parallel: a run directory per run, "
                                      "and results.csv")
     s.add_argument("grid", type=Path, help="a TOML file of RunSpec fields with a [grid] table of lists "
@@ -141,6 +150,19 @@ def spec_from_arguments(args: argparse.Namespace) -> RunSpec:
         base = fields.get("poles") or {k: list(getattr(PAPER_POLES, k)) for k in pole_flags}
         fields["poles"] = {k: list(v) if v is not None else base[k] for k, v in pole_flags.items()}
     return RunSpec.from_config(fields)
+
+
+def video_options(args: argparse.Namespace):
+    """The VideoOptions of --video (None without it; a --video-* option without it is an error)."""
+    given = {k: getattr(args, f"video_{k}") for k in ("fps", "size", "views")}
+    if not args.video:
+        extra = [f"--video-{k}" for k, v in given.items() if v is not None]
+        if extra:
+            raise ValueError(f"{extra[0]} is given without --video")
+        return None
+    from dwmr.video import VideoOptions
+
+    return VideoOptions.parse(**given)
 
 
 _MISSING = object()
@@ -218,7 +240,7 @@ def _main(argv: list[str] | None) -> int:
         formats = parse_formats(args.figure_format)
         spec = spec_from_arguments(args)
         metrics = execute(spec, args.out, rrd=not args.no_rrd, figures=False if args.no_figures else formats,
-                          progress=sys.stderr.isatty())
+                          progress=sys.stderr.isatty(), video=video_options(args))
     except ValueError as exc:
         print(f"dwmr: error: {exc}", file=sys.stderr)
         return 2

@@ -41,6 +41,9 @@ Entity paths (stable: tests and users rely on them)
                             failure ERROR), at the event's sample and time
     config                  static TextDocument (Markdown): configuration, metrics (those of
                             metrics.json, computed before the recording), failure
+    video                   with --video: static AssetVideo (run.mp4's bytes) and a
+                            VideoFrameReference per frame on sim_time (= video time) and sample
+                            (dwmr.video)
 """
 from __future__ import annotations
 
@@ -254,8 +257,9 @@ def _whole_run(log: RunLog) -> rrb.archetypes.TimeAxis:
                                                            end=rr.TimeRangeBoundary.absolute(seconds=end)))
 
 
-def build_blueprint(log: RunLog) -> rrb.Blueprint:
-    """The default layout, after Section 5.2: Fig. 5 floor plan, Fig. 6 commutation, Figs. 7-9."""
+def build_blueprint(log: RunLog, video: bool = False) -> rrb.Blueprint:
+    """The default layout, after Section 5.2: Fig. 5 floor plan, Fig. 6 commutation, Figs. 7-9;
+    with `video`, the rendered video in a tab before the 3D scene."""
     have = set(log.signals)
     axis = _whole_run(log)
 
@@ -276,6 +280,10 @@ def build_blueprint(log: RunLog) -> rrb.Blueprint:
         origin="/floor",
         eye_controls=_robot_view_eye(log),
     )
+    if video:
+        from dwmr.video import view
+
+        scene = rrb.Tabs(view(), scene)
     text = rrb.Tabs(
         rrb.TextLogView(name="Events", origin="/events"),
         rrb.TextDocumentView(name="Config", origin="/config"),
@@ -476,10 +484,11 @@ def _log_events(rec: rr.RecordingStream, log: RunLog) -> None:
     )
 
 
-def write_rrd(path: Path, log: RunLog, metrics: dict | None = None) -> None:
+def write_rrd(path: Path, log: RunLog, metrics: dict | None = None, video: Path | None = None) -> None:
     """Write the recording of `log` to `path` (a fresh recording id each call), with its footer.
 
-    `metrics`: the run's metrics.json content (dwmr.metrics.compute_metrics(log) when not given).
+    `metrics`: the run's metrics.json content (dwmr.metrics.compute_metrics(log) when not given);
+    `video`: the run's run.mp4 (dwmr.video), logged at `video` on sim_time, or None.
     """
     if metrics is None:
         from dwmr.metrics import compute_metrics
@@ -489,10 +498,14 @@ def write_rrd(path: Path, log: RunLog, metrics: dict | None = None) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4())
     with rec:
-        rec.save(path, default_blueprint=build_blueprint(log))
+        rec.save(path, default_blueprint=build_blueprint(log, video=video is not None))
         rec.log("config", rr.TextDocument(config_markdown(log, metrics), media_type=rr.MediaType.MARKDOWN), static=True)
         _log_floor(rec, log)
         _log_signals(rec, log)
         _log_law(rec, log)
         _log_events(rec, log)
+        if video is not None:
+            from dwmr.video import log_video
+
+            log_video(rec, video, log)
     rec.disconnect()

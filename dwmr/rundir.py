@@ -509,21 +509,30 @@ def write_signals(path: Path, log: RunLog) -> None:
         w.writerows(zip(*cols))
 
 
-def write_run_dir(out: Path | Claim, log: RunLog, rrd: bool = True, figures: bool | tuple[str, ...] = True) -> dict:
+def write_run_dir(out: Path | Claim, log: RunLog, rrd: bool = True, figures: bool | tuple[str, ...] = True,
+                  video=None) -> dict:
     """Write the whole run directory and put it at `out` (a path, checked by check_out, or a
     claim taken before the run); returns the metrics. `figures`: False, True (PNG) or the
-    formats to write them in (dwmr.figures.FORMATS)."""
+    formats to write them in (dwmr.figures.FORMATS). `video`: None, or the
+    dwmr.video.VideoOptions of run.mp4 (then also in run.rrd)."""
     if not isinstance(out, Claim):
         with claim(check_out(out)) as c:
-            return write_run_dir(c, log, rrd=rrd, figures=figures)
+            return write_run_dir(c, log, rrd=rrd, figures=figures, video=video)
     tmp = out.tmp
     if log.samples == 0:  # failed in its first sample: nothing to draw, metrics say why
         rrd = figures = False
+        video = None
     metrics = compute_metrics(log)  # once, before any writer: run.rrd shows these
+    mp4 = None
+    if video is not None:
+        from dwmr.video import write_video
+
+        mp4 = tmp / "run.mp4"
+        metrics["video"] = write_video(mp4, log, video)
     if rrd:
         from dwmr.recording import write_rrd  # rerun is imported only when recording
 
-        metrics["rrd_write_s"] = _timed(write_rrd, tmp / "run.rrd", log, metrics)
+        metrics["rrd_write_s"] = _timed(write_rrd, tmp / "run.rrd", log, metrics, mp4)
     if figures:
         from dwmr.figures import write_figures
 

@@ -201,18 +201,26 @@ def simulate(spec: RunSpec, progress: bool = False, parts: tuple | None = None) 
 
 
 def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
-            figures: bool | tuple[str, ...] = True, progress: bool = False) -> dict:
+            figures: bool | tuple[str, ...] = True, progress: bool = False, video=None) -> dict:
     """Run `spec` and write its run directory at `out` (default: a new folder under runs/, see
     rundir.default_out); returns the metrics as written, their `run_dir` the folder written.
+    `video`: None, or the dwmr.video.VideoOptions of a run.mp4 (MuJoCo plant only).
 
     Everything is checked before anything is created: `out` (rundir.check_out), then the spec's
-    parts (build); a second writer of the same `out` is refused before its run starts.
+    parts (build) and, with a video, that it can be rendered; a second writer of the same `out`
+    is refused before its run starts.
     """
+    if video is not None:
+        from dwmr.video import check_plant, check_renderer
+
+        check_plant(spec.plant)
     target = rundir.check_out(out) if out is not None else rundir.default_out(spec.as_config())
     parts = build(spec)
+    if video is not None:
+        check_renderer()
     with rundir.claim(target, new=out is None) as claimed:
         log = simulate(spec, progress=progress, parts=parts)
-        metrics = rundir.write_run_dir(claimed, log, rrd=rrd, figures=figures)
+        metrics = rundir.write_run_dir(claimed, log, rrd=rrd, figures=figures, video=video)
     return rundir.Metrics(metrics, run_dir=claimed.out)
 
 
@@ -234,6 +242,9 @@ def summary(metrics: dict, out: Path) -> str:
                      f"{metrics['switches']} switches.")
         lines.append(line)
     lines.append(f"Run directory: {out}")
+    if metrics.get("video"):
+        v = metrics["video"]
+        lines.append(f"Video: {Path(out) / v['file']} ({v['frames']} frames at {v['fps']} fps, {', '.join(v['views'])}).")
     if (Path(out) / "run.rrd").exists():
         lines.append(viewer_hint(Path(out) / "run.rrd"))
     return "\n".join(lines)

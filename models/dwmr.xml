@@ -47,6 +47,10 @@
     <body name="chassis" pos="0 0 0.065" childclass="dwmr">
       <freejoint name="root"/>
       <site name="axle_centre" pos="0 0 0" size="0.005" group="4"/>
+      <!-- a camera following the robot (the video of dwmr run): 1.2 m to its right at the start, 0.75 m
+           up, aimed 32 deg down at the chassis' middle; trackcom: it moves with the robot's centre of
+           mass and keeps its orientation in the world (it never turns with the robot) -->
+      <camera name="track" mode="trackcom" pos="0.12 -1.2 0.75" xyaxes="1 0 0 0 0.53 0.848"/>
       <!-- aluminium shell 0.42 x 0.32 x 0.26 m, 4.0 kg, mass on the surface -->
       <geom name="chassis_shell" class="collision" type="box" size="0.21 0.16 0.13"
             pos="0.12 0 0.085" mass="4.0" shellinertia="true" rgba="0.75 0.77 0.8 0.35"/>

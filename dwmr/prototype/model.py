@@ -9,18 +9,14 @@ scene with dm_control.mjcf and edits the loaded element tree, `compile_model` tu
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import asdict, dataclass, field
 
-# dm_control picks an OpenGL backend on import; without a display the default (glfw) warns.
-os.environ.setdefault("MUJOCO_GL", "egl")
+import mujoco  # dm_control and mujoco pick an OpenGL backend on import: dwmr/__init__.py sets MUJOCO_GL
+from dm_control import mjcf
 
-import mujoco  # noqa: E402
-from dm_control import mjcf  # noqa: E402
-
-from dwmr.prototype.friction import FRICTION_SOLIMP, MUJOCO_DEFAULT_SOLIMP  # noqa: E402
-from dwmr.prototype.motor import MotorParams, _non_negative, _positive  # noqa: E402
-from dwmr.robot_geometry import NOMINAL, ROBOT_XML  # noqa: E402
+from dwmr.prototype.friction import FRICTION_SOLIMP, MUJOCO_DEFAULT_SOLIMP
+from dwmr.prototype.motor import MotorParams, _non_negative, _positive
+from dwmr.robot_geometry import NOMINAL, ROBOT_XML
 
 MODELS_DIR = ROBOT_XML.parent
 SCENE_XML = MODELS_DIR / "scene.xml"
