@@ -211,9 +211,12 @@ def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
     is refused before its run starts.
     """
     if video is not None:
+        from dataclasses import replace
+
         from dwmr.video import check_plant, check_renderer
 
         check_plant(spec.plant)
+        video = replace(video, progress=progress)
     target = rundir.check_out(out) if out is not None else rundir.default_out(spec.as_config())
     parts = build(spec)
     if video is not None:

@@ -48,12 +48,14 @@ TOP_FOVY_MARGIN = 1.15  # the top view frames the paths with 15 % to spare
 class VideoOptions:
     """fps: frames per second of sim time (whole, 1-60; 25 divides the 1 kHz trace exactly);
     width, height: of each view, pixels (even, for yuv420p; 16-1920 x 16-1080);
-    views: VIEWS' names, side by side in this order."""
+    views: VIEWS' names, side by side in this order;
+    progress: a progress bar over the frames (stderr), not part of what is written."""
 
     fps: int = 25
     width: int = 640
     height: int = 360
     views: tuple[str, ...] = ("tracking",)
+    progress: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.fps, bool) or not isinstance(self.fps, int) or not 1 <= self.fps <= 60:
@@ -271,6 +273,11 @@ def write_video(path: Path, log, options: VideoOptions) -> dict:
     times = frame_times(t_end, options.fps)
     rows = poses(log, times)
     render_s = encode_s = 0.0
+    bar = None
+    if options.progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(times), unit="frame", desc="video", leave=False)
     with SceneRenderer(log, options) as scene, av.open(str(path), "w", format="mp4") as container:
         stream = container.add_stream("libx264", rate=Fraction(options.fps), options={"bf": "0", "preset": "fast"})
         stream.width, stream.height = options.width * len(options.views), options.height
@@ -287,10 +294,15 @@ def write_video(path: Path, log, options: VideoOptions) -> dict:
             container.mux(stream.encode(frame))
             encode_s += time.perf_counter() - t1
             render_s += t1 - t0
+            if bar is not None:
+                bar.update(1)
         t1 = time.perf_counter()
         container.mux(stream.encode(None))
         encode_s += time.perf_counter() - t1
-    return {"file": Path(path).name, "frames": len(times), **asdict(options), "views": list(options.views),
+    if bar is not None:
+        bar.close()
+    written = {k: v for k, v in asdict(options).items() if k != "progress"}
+    return {"file": Path(path).name, "frames": len(times), **written, "views": list(options.views),
             "codec": "h264", "encoder": f"libx264 (PyAV {av.__version__})", "gl": gl_backend(),
             "render_s": render_s, "encode_s": encode_s}
 
