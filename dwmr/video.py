@@ -332,4 +332,4 @@ def view():
     """The blueprint's view of the video."""
     import rerun.blueprint as rrb
 
-    return rrb.Spatial2DView(name="Video: MuJoCo render (tracking camera | top)", origin="/video")
+    return rrb.Spatial2DView(name="Video: the MuJoCo scene rendered (run.mp4)", origin="/video")
