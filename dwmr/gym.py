@@ -24,8 +24,9 @@ Reward: minus the squared position error after the hold, -(e1^2 + e2^2) [m^2] of
     signals.csv column, with the true pose: `x1_true`, ...) and `position_error_true` [m].
 reset(seed=...): the seed of the plant's random faults (`Faults.seed`: encoder noise, missed
     counts); without a seed the plant keeps its options' seed. The kinematic plant has none.
-render_mode="rgb_array": the MuJoCo scene offscreen (EGL, set before MuJoCo is imported),
-    a camera tracking the chassis; on the kinematic plant the nominal robot placed at its pose.
+render_mode="rgb_array": the MuJoCo scene offscreen (EGL, set before MuJoCo is imported)
+    from the MJCF's camera `track` (following the robot, as `dwmr run --video` does); on the
+    kinematic plant the nominal robot placed at its pose.
 """
 from __future__ import annotations
 
@@ -42,6 +43,7 @@ from dwmr.controller import Action  # noqa: E402
 from dwmr.loop import step  # noqa: E402
 from dwmr.plant import PlantFailure  # noqa: E402
 from dwmr.spec import RunSpec, build  # noqa: E402
+from dwmr.video import TRACK_CAMERA  # noqa: E402
 
 ENV_ID = "dwmr/Tracking-v0"
 PREVIEW_FIELDS = ("x1_d", "x2_d", "theta0_d", "u1_d", "u2_d")
@@ -143,13 +145,9 @@ class TrackingEnv(gymnasium.Env):
             except mujoco.FatalError as exc:  # MuJoCo chose its OpenGL backend when first imported
                 raise RuntimeError(f"cannot render offscreen ({exc}): without a display, set MUJOCO_GL=egl "
                                    "before mujoco is first imported (dwmr.gym does, if imported first)") from None
-            self._camera = mujoco.MjvCamera()
-            self._camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-            self._camera.trackbodyid = m.body("chassis").id
-            self._camera.distance, self._camera.elevation, self._camera.azimuth = 1.6, -35.0, 135.0
         if not hasattr(self.plant, "physics"):
             self._physics.place(*self._true)
-        self._renderer.update_scene(self._physics.data, camera=self._camera)
+        self._renderer.update_scene(self._physics.data, camera=TRACK_CAMERA)
         return self._renderer.render()
 
     def close(self):
