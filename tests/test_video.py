@@ -83,6 +83,8 @@ def test_the_robot_is_in_view_and_moves_as_the_trace_says(log):
     with SceneRenderer(log, opt) as scene:
         cam = scene.cameras["top"]
         fovy = np.radians(float(scene.model.vis.global_.fovy))
+        shell = scene.model.geom("chassis_visual")
+        roof = scene.physics.rest_z + shell.pos[2] + shell.size[2]  # what the top view sees first
         for t, row in zip(times, rows):
             scene.pose(row)
             frames.append(scene.frame(float(t)))
@@ -90,8 +92,9 @@ def test_the_robot_is_in_view_and_moves_as_the_trace_says(log):
             tracks.append(scene.robot_mask("tracking"))
     assert frames[0].shape == (H, 2 * W, 3) and frames[0].dtype == np.uint8
 
-    # pixels per metre of a camera straight down at `distance` with vertical field of view fovy
-    f = 0.5 * H / (cam.distance * np.tan(0.5 * fovy))
+    # pixels per metre, at the chassis roof, of a camera straight down from `distance` above the
+    # floor with vertical field of view fovy
+    f = 0.5 * H / ((cam.distance - roof) * np.tan(0.5 * fovy))
     # where the chassis' silhouette centre is: 0.08-0.12 m ahead of the axle (shell centred 0.12 m
     # ahead, wheels and motors on the axle), so 0.1 +- 0.05 m
     ahead = 0.1
