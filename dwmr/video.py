@@ -14,7 +14,8 @@ Views (`VideoOptions.views`), side by side in one frame, left to right in the or
               its centre of mass, fixed in the world's orientation)
     top       straight down on the middle of the run's paths, framing them all (x1 right, x2 up);
               made here, at render time, since a camera in the MJCF cannot know a path's extent
-Both draw the reference path (grey, at the samples) and the true path so far (blue) on the floor.
+Both draw the reference path (grey, at the samples) and the true path so far (blue) on the floor,
+and a light spoke on each wheel's outer face, so that the wheels are seen turning.
 
 Encoding: H.264 (libx264, yuv420p, no B-frames) in an MP4 container, with PyAV (the optional
 extra `pip install "dwmr[video]"`: its wheel ships FFmpeg). In run.rrd the same file is an
@@ -39,6 +40,7 @@ VIEWS = ("tracking", "top")
 TRACK_CAMERA = "track"  # models/dwmr.xml
 REFERENCE_RGBA = (0.25, 0.25, 0.25, 1.0)
 TRUE_RGBA = (0.12, 0.47, 0.71, 1.0)
+SPOKE_RGBA = (0.88, 0.88, 0.88, 1.0)
 MAX_SEGMENTS = 500  # per drawn path: smooth to the eye, a few hundred scene geoms at most
 SHADOW_SIZE = 1024  # MuJoCo's default 4096 costs 2-3x the render time for no visible gain here
 TOP_FOVY_MARGIN = 1.15  # the top view frames the paths with 15 % to spare
@@ -171,6 +173,12 @@ class SceneRenderer:
         self.renderer = mujoco.Renderer(m, options.height, options.width)
         root = m.body("chassis").id
         self._robot_bodies = np.array([b == root or _below(m, b, root) for b in range(m.nbody)])
+        # a spoke on each wheel's outer face shows it turning (a plain cylinder looks still):
+        # (body, its cylinder's radius, the face's side offset along the axle)
+        self._spokes = []
+        for side, sign in (("right", -1.0), ("left", 1.0)):
+            g = m.geom(f"{side}_wheel_visual")
+            self._spokes.append((int(g.bodyid[0]), float(g.size[0]), sign * (float(g.size[1]) + 0.001)))
         s = log.signals
         self._reference = _decimated(np.column_stack([s["x1_d"], s["x2_d"]]).astype(float))
         tr = np.asarray(log.trace, dtype=float)
@@ -213,6 +221,14 @@ class SceneRenderer:
         r = self.renderer
         r.update_scene(self.data, camera=self.cameras[view])
         scn = r.scene
+        d = self.data
+        for body, radius, y in self._spokes:
+            g = scn.geoms[scn.ngeom]
+            mat = d.xmat[body].reshape(3, 3)
+            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_BOX, np.array([0.5 * radius, 0.001, 0.006]),
+                                d.xpos[body] + mat @ np.array([0.5 * radius, y, 0.0]), d.xmat[body],
+                                np.array(SPOKE_RGBA, dtype=np.float32))
+            scn.ngeom += 1
         true = self._true[self._true[:, 0] <= t + 1e-12, 1:]
         for pts, rgba, z in ((self._reference, REFERENCE_RGBA, 0.002), (true, TRUE_RGBA, 0.004)):
             for a, b in zip(pts[:-1], pts[1:]):
