@@ -165,40 +165,68 @@ def wide_table(summary: list[dict], path: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def plot(summary: list[dict], name) -> list[Path]:
+def plot(summary: list[dict], name, formats: tuple[str, ...] = ("png",)) -> list[Path]:
+    """fault_NAME per fault: one panel per path, the fault's levels (in FAULTS order, the nominal
+    first) evenly spaced on x, each controller's median of the max true position error over seeds
+    (mm, log) with a whisker to the 95th percentile, side by side; a run that failed at every seed
+    is a cross at the panel's top, a partial failure rate is written beside its point."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
 
-    paths = sorted({s["path"] for s in summary})
+    from dwmr.figures import design_styles, readable_log_axis
+
+    paths = list(dict.fromkeys(s["path"] for s in summary))
+    controllers = list(dict.fromkeys(s["controller"] for s in summary))
+    style = design_styles(controllers)
+    cell = {(s["fault"], s["level"], s["path"], s["controller"]): s for s in summary}
     written = []
     for fault in (f for f in dict.fromkeys(s["fault"] for s in summary) if f != "none"):
-        fig = Figure(figsize=(4.5 * len(paths), 3.6))
+        present = {s["level"] for s in summary if s["fault"] == fault}
+        levels = [lv for lv in FAULTS[fault][1] if lv in present] if fault in FAULTS else sorted(present)
+        columns = [("none", 0.0)] + [(fault, lv) for lv in levels]
+        fig = Figure(figsize=(5.6 * len(paths) + 2.0, 4.4), layout="constrained")
         FigureCanvasAgg(fig)
-        for i, path in enumerate(paths):
-            ax = fig.add_subplot(1, len(paths), i + 1)
-            for j, c in enumerate(dict.fromkeys(s["controller"] for s in summary)):
-                nominal = [s for s in summary if s["fault"] == "none" and s["path"] == path and s["controller"] == c]
-                pts = sorted(nominal + [s for s in summary if s["fault"] == fault and s["path"] == path
-                                        and s["controller"] == c], key=lambda s: s["level"])
-                lv = [s["level"] for s in pts]
-                ax.plot(lv, [1000 * s["median"] for s in pts], marker="o", color=f"C{j}", label=f"{c} median")
-                ax.fill_between(lv, [1000 * s["median"] for s in pts], [1000 * s["p95"] for s in pts],
-                                color=f"C{j}", alpha=0.15)
-                for s in pts:
+        axes = fig.subplots(1, len(paths), squeeze=False)[0]
+        width = min(0.7 / max(len(controllers), 1), 0.1)  # each controller's place about its level
+        for ax, path in zip(axes, paths):
+            for j, c in enumerate(controllers):
+                color, ls, marker = style[c]
+                dx = (j - (len(controllers) - 1) / 2) * width
+                pts = [(i + dx, cell.get((f, lv, path, c))) for i, (f, lv) in enumerate(columns)]
+                ok = [(x, s) for x, s in pts if s is not None and s["failure_rate"] < 1]
+                if ok:
+                    x = np.array([x for x, _ in ok])
+                    med = np.array([1000 * s["median"] for _, s in ok])
+                    p95 = np.array([1000 * s["p95"] for _, s in ok])
+                    ax.errorbar(x, med, yerr=[np.zeros_like(med), p95 - med], color=color, ls=ls, lw=1.0,
+                                marker=marker, ms=5, capsize=2, elinewidth=0.8)
+                for x, s in ok:
                     if s["failure_rate"] > 0:
-                        ax.annotate(f"{100 * s['failure_rate']:.0f}% failed", (s["level"], 1000 * s["median"]),
-                                    fontsize=6, color=f"C{j}")
+                        ax.annotate(f"{100 * s['failure_rate']:.0f}% failed", (x, 1000 * s["median"]),
+                                    xytext=(3, 3), textcoords="offset points", fontsize=6.5, color=color)
+                failed = [x for x, s in pts if s is not None and s["failure_rate"] == 1]
+                if failed:
+                    ax.plot(failed, [0.95] * len(failed), "x", color=color, ms=7, mew=1.6,
+                            transform=ax.get_xaxis_transform(), clip_on=False)
             ax.set_yscale("log")
-            ax.set_xlabel(f"{fault} level [{FAULTS[fault][0]}]")
-            ax.set_ylabel("true position error [mm]")
-            ax.set_title(f"{path} path", fontsize=9)
-            ax.grid(True, which="both", lw=0.3)
-        fig.axes[0].legend(fontsize=7)
-        fig.suptitle(f"Robustness to {fault.replace('_', ' ')} (median over seeds, band to p95)", fontsize=10)
-        fig.tight_layout()
-        path_png = name(f"fault_{fault}.png")
-        fig.savefig(path_png, dpi=110)
-        written.append(path_png)
+            ax.set_xticks(range(len(columns)), ["nominal"] + [f"{lv:g}" for lv in levels])
+            ax.set_xlim(-0.5, len(columns) - 0.5)
+            ax.set_xlabel(f"{fault.replace('_', ' ')}: {FAULTS[fault][0] if fault in FAULTS else 'level'}")
+            ax.set_title(f"{path} path", fontsize=10)
+            readable_log_axis(ax.yaxis)
+            ax.grid(True, axis="y", lw=0.4)
+        axes[0].set_ylabel("max true position error [mm]")
+        handles = [Line2D([], [], color=style[c][0], ls=style[c][1], marker=style[c][2], ms=5, label=c)
+                   for c in controllers]
+        handles += [Line2D([], [], color="0.3", marker="o", ms=4, ls="", label="median over seeds"),
+                    Line2D([], [], color="0.3", marker="_", ms=10, ls="", label="whisker: 95th percentile"),
+                    Line2D([], [], color="0.3", marker="x", ms=7, mew=1.6, ls="", label="failed at every seed")]
+        fig.legend(handles=handles, loc="outside right upper", fontsize=8, frameon=False)
+        fig.suptitle(f"Robustness to {fault.replace('_', ' ')}: MuJoCo, T = {T:g} s", fontsize=11)
+        for fmt in formats:
+            written.append(name(f"fault_{fault}.{fmt}"))
+            fig.savefig(written[-1], dpi=110)
     return written
 
 

@@ -30,6 +30,7 @@ from __future__ import annotations
 import csv
 import math
 import sys
+import textwrap
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -376,39 +377,93 @@ def targets_md(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def plot(rows: list[dict], name: Callable[[str], Path]) -> None:
-    """Per path: error vs T, one panel per (scenario, plant), designs at matched gains, with a
-    first-order slope line (error proportional to T) for reference."""
+FLOOR_MM = 1e-3  # errors below 1 um are drawn on this floor: round-off for the exact designs (1e-16 m ...)
+TITLES = {"zero_error": "zero initial error",
+          "initial_error": "initial error ({:g} m, {:g} m, {:g} rad)".format(*INIT_ERROR),
+          "encoder_noise": f"encoder noise ({NOISE_COUNTS:g} counts, median over seeds)",
+          "delay": f"{1000 * DELAY_S:g} ms actuation delay"}
+
+
+def plot(rows: list[dict], name: Callable[[str], Path], formats: tuple[str, ...] = ("png",)) -> list[Path]:
+    """Per path, error_vs_T_PATH: the max true position error (mm, log) against T (log), one panel
+    per scenario and plant, every design at matched gains; errors below FLOOR_MM (round-off) on a
+    shaded floor, a failed run as a cross at the panel's top, and a first-order line (error
+    proportional to T) through each panel's median at its middle T. Returns the files written."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+    from matplotlib.ticker import NullLocator
+
+    from dwmr.figures import design_styles, readable_log_axis
 
     g = groups(rows)
-    panels = [(s, p) for s in SCENARIOS for p in SCENARIOS[s].plants]
+    Ts = np.array(sorted({r["T"] for r in rows}))
+    panels = [(sc, pl) for sc in SCENARIOS for pl in SCENARIOS[sc].plants
+              if any(r["scenario"] == sc and r["plant"] == pl and r["gains"] == "matched" for r in rows)]
+    names = list(dict.fromkeys(r["design"] for r in rows if r["gains"] == "matched"))
+    style = design_styles(names)
+    written = []
     for path in dict.fromkeys(r["path"] for r in rows):
-        fig = Figure(figsize=(4.0 * len(panels) / 2, 7.2))
+        ncol = math.ceil(len(panels) / 2) if len(panels) > 1 else 1
+        fig = Figure(figsize=(3.9 * ncol + 2.6, 3.3 * math.ceil(len(panels) / ncol) + 0.8), layout="constrained")
         FigureCanvasAgg(fig)
-        for i, (scenario, plant) in enumerate(panels):
-            ax = fig.add_subplot(2, math.ceil(len(panels) / 2), i + 1)
-            for j, d in enumerate(dict.fromkeys(r["design"] for r in rows)):
+        axes = fig.subplots(math.ceil(len(panels) / ncol), ncol, squeeze=False, sharex=True).ravel()
+        for ax, (scenario, plant) in zip(axes, panels):
+            values, floored = [], []
+            for d in names:
                 pts = sorted((T, cell(rs)) for (dd, gn, sc, pl, p, T), rs in g.items()
                              if (dd, gn, sc, pl, p) == (d, "matched", scenario, plant, path))
-                pts = [(T, max(v, 1e-16)) for T, v in pts if not math.isnan(v)]
-                if pts:
-                    ax.plot(*zip(*pts), marker="o", ms=3, lw=1, color=f"C{j % 10}",
-                            ls="--" if j >= 10 else "-", label=d)
-            Ts = np.array(sorted({r["T"] for r in rows}))
-            if len(Ts) > 1:
-                ax.plot(Ts, 1e-2 * Ts / Ts[-1], color="k", lw=0.8, ls=":", label="slope 1 (error ~ T)")
+                if not pts:
+                    continue
+                color, ls, marker = style[d]
+                T_ok = [T for T, v in pts if not math.isnan(v)]
+                mm = [max(1000 * v, FLOOR_MM) for T, v in pts if not math.isnan(v)]
+                values += [v for v in mm if v > FLOOR_MM]
+                if mm and all(v <= FLOOR_MM for v in mm):
+                    floored.append(d)
+                elif any(v <= FLOOR_MM for v in mm):
+                    floored.append(f"{d} (some T)")
+                ax.plot(T_ok, mm, color=color, ls=ls, marker=marker, ms=4, lw=1.1, label=d)
+                failed = [T for T, v in pts if math.isnan(v)]
+                if failed:
+                    ax.plot(failed, [0.93] * len(failed), "x", color=color, ms=7, mew=1.6,
+                            transform=ax.get_xaxis_transform(), clip_on=False)
+            if len(Ts) > 1 and values:  # first order, through the panel's median at its middle T
+                T_mid = Ts[len(Ts) // 2]
+                ax.plot(Ts, np.median(values) * Ts / T_mid, color="0.3", lw=1.0, ls=(0, (1, 1.5)))
             ax.set_xscale("log")
             ax.set_yscale("log")
-            ax.set_xlabel("T [s]")
-            ax.set_ylabel("max true position error [m]")
-            ax.set_title(f"{scenario}, {plant}", fontsize=9)
-            ax.grid(True, which="both", lw=0.3)
-        fig.axes[0].legend(fontsize=6)
-        fig.suptitle(f"{path} path, matched gains (lambda = {LAMBDA_MATCHED:g} rad/s)", fontsize=10)
-        fig.tight_layout()
-        fig.savefig(name(f"error_vs_T_{path}.png"), dpi=110)
+            top = max(values, default=10 * FLOOR_MM)
+            bottom = FLOOR_MM / 3 if floored or not values else min(values) / 3
+            ax.set_ylim(bottom, top * 6)
+            if floored:  # which curves lie on the floor, where they cannot be told apart
+                ax.axhspan(FLOOR_MM / 3, FLOOR_MM * 1.15, color="0.88", lw=0, zorder=0)
+                ax.text(0.02, 0.035, textwrap.fill("on the floor: " + "; ".join(floored), 60), transform=ax.transAxes,
+                        fontsize=6.5, va="bottom", ha="left", color="0.2", in_layout=False,
+                        bbox=dict(facecolor="white", edgecolor="none", alpha=0.8, pad=1))
+            ax.set_xticks(Ts, [f"{T:g}" for T in Ts])
+            ax.xaxis.set_minor_locator(NullLocator())
+            readable_log_axis(ax.yaxis)
+            ax.set_title(f"{TITLES.get(scenario, scenario)}, {plant}", fontsize=9)
+            ax.grid(True, lw=0.3)
+        for ax in axes[len(panels):]:
+            ax.set_axis_off()
+        for ax in axes[::ncol]:
+            ax.set_ylabel("max true position error [mm]")
+        for ax in axes[-ncol:]:
+            ax.set_xlabel("sampling period T [s]")
+        handles = [Line2D([], [], color=style[d][0], ls=style[d][1], marker=style[d][2], ms=4, label=d) for d in names]
+        handles += [Line2D([], [], color="0.3", ls=(0, (1, 1.5)), label="first order: error ~ T"),
+                    Patch(color="0.88", label=f"below {FLOOR_MM:g} mm: round-off"),
+                    Line2D([], [], color="0.3", ls="", marker="x", mew=1.6, ms=7, label="run failed")]
+        fig.legend(handles=handles, loc="outside right upper", fontsize=8, frameon=False, title="design", title_fontsize=8)
+        fig.suptitle(f"{path} path: max true position error against T, matched gains "
+                     f"(every design's error dynamics at {LAMBDA_MATCHED:g} rad/s)", fontsize=10)
+        for fmt in formats:
+            fig.savefig(name(f"error_vs_T_{path}.{fmt}"), dpi=110)
+            written.append(name(f"error_vs_T_{path}.{fmt}"))
+    return written
 
 
 def report(csv_path: Path, name: Callable[[str], Path]) -> None:
