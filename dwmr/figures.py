@@ -39,6 +39,18 @@ def parse_formats(text: str) -> tuple[str, ...]:
     if not parts or bad:
         raise ValueError(f"--figure-format takes a comma-separated list of {', '.join(FORMATS)}, got {text!r}")
     return tuple(dict.fromkeys(parts))
+
+
+def figure_formats(text: str) -> tuple[str, ...]:
+    """argparse type of a study's --figure-format: parse_formats, its error argparse's."""
+    import argparse
+
+    try:
+        return parse_formats(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a comma-separated list of {', '.join(FORMATS)}, got {text!r}") from None
+
+
 LAW_LEVELS = {"w": 1, "w_tilde": 0}  # Fig. 6 draws w above w~
 
 SUBTITLE_WIDTH = 95  # characters a subtitle line holds at the narrowest figure's width
@@ -309,7 +321,7 @@ def _label_snapshots(ax, snaps: np.ndarray, outlines: list[np.ndarray], avoid: l
         placed.append(best[2])
 
 
-def fig5_path(path: Path, log: RunLog, formats: tuple[str, ...] = ("png",)) -> Path:
+def fig5_path(log: RunLog) -> Figure:
     """Fig. 5, with a zoom on the largest error where the errors are invisible at full scale."""
     s = log.signals
     fig = _new_figure((7.0, 6.6))
@@ -347,10 +359,10 @@ def fig5_path(path: Path, log: RunLog, formats: tuple[str, ...] = ("png",)) -> P
         avoid = [inset.get_window_extent(fig.canvas.get_renderer())]
     _label_snapshots(ax, snaps, outlines, avoid)
     fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=3, fontsize=8, frameon=False)
-    return _save(fig, path, formats)
+    return fig
 
 
-def fig6_commutation(path: Path, log: RunLog, formats: tuple[str, ...] = ("png",)) -> Path:
+def fig6_commutation(log: RunLog) -> Figure:
     t = _time(log)
     law = np.asarray(log.signals["law"]).astype(str)
     level = np.array([LAW_LEVELS.get(v, np.nan) for v in law], dtype=float)
@@ -366,7 +378,7 @@ def fig6_commutation(path: Path, log: RunLog, formats: tuple[str, ...] = ("png",
     _mark_failure(ax, log)
     n_comm = int(np.count_nonzero(law[1:] != law[:-1])) if len(law) else 0
     _suptitle(fig, rf"Fig. 6: commutation between $w$ and $\tilde w$ ({n_comm} commutations)", log)
-    return _save(fig, path, formats)
+    return fig
 
 
 def _held(t: np.ndarray, y: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
@@ -420,8 +432,7 @@ def _saturated(log: RunLog, saturation: bool) -> np.ndarray:
     return np.asarray(s["sat"]) > 0 if saturation and "sat" in s else np.zeros(log.samples, dtype=bool)
 
 
-def _panels(path: Path, log: RunLog, title: str, rows: list[Row], saturation: bool = False,
-            formats: tuple[str, ...] = ("png",)) -> Path:
+def _panels(log: RunLog, title: str, rows: list[Row], saturation: bool = False) -> Figure:
     """One panel per row against time; optionally the saturated samples."""
     fig = _new_figure((8.0, 2.3 * len(rows) + 1.0))
     axes = fig.subplots(len(rows), 1, sharex=True, squeeze=False)[:, 0]
@@ -430,17 +441,15 @@ def _panels(path: Path, log: RunLog, title: str, rows: list[Row], saturation: bo
         _draw_row(ax, log, row, sat)
     axes[-1].set_xlabel("time [s]")
     _suptitle(fig, title, log)
-    return _save(fig, path, formats)
+    return fig
 
 
-def fig7_inputs(path: Path, log: RunLog, formats: tuple[str, ...] = ("png",)) -> Path:
+def fig7_inputs(log: RunLog) -> Figure:
     if {"w1", "w2"} <= set(log.controller_columns):
-        return _panels(path, log, r"Fig. 7: evolution of the input signals $w_1$ and $w_2$ (held over each sample)",
-                       [Row("w1", r"$w_1$ [m/s]", "tab:blue", True), Row("w2", r"$w_2$ [rad/s]", "tab:red", True)],
-                       formats=formats)
-    return _panels(path, log, r"Inputs held over each sample: $u_1$ and $u_2$",
-                   [Row("u1", r"$u_1$ [m/s]", "tab:blue", True), Row("u2", r"$u_2$ [rad/s]", "tab:red", True)],
-                   formats=formats)
+        return _panels(log, r"Fig. 7: evolution of the input signals $w_1$ and $w_2$ (held over each sample)",
+                       [Row("w1", r"$w_1$ [m/s]", "tab:blue", True), Row("w2", r"$w_2$ [rad/s]", "tab:red", True)])
+    return _panels(log, r"Inputs held over each sample: $u_1$ and $u_2$",
+                   [Row("u1", r"$u_1$ [m/s]", "tab:blue", True), Row("u2", r"$u_2$ [rad/s]", "tab:red", True)])
 
 
 def _trace_column(log: RunLog, name: str):
@@ -466,7 +475,7 @@ def sample_range(log: RunLog, t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray,
     return lo, hi
 
 
-def fig8_voltages(path: Path, log: RunLog, formats: tuple[str, ...] = ("png",)) -> Path:
+def fig8_voltages(log: RunLog) -> Figure:
     """Fig. 8: each sample's mean voltage held over its interval, over the range the 1 kHz voltage
     of the physics ticks spans within it; the panels are scaled to the bulk of that range (clipped
     peaks are named), and two last panels show the 1 kHz voltage itself over a few samples about
@@ -482,7 +491,7 @@ def fig8_voltages(path: Path, log: RunLog, formats: tuple[str, ...] = ("png",)) 
                 "(v_r, v_l are logged on the MuJoCo plant only).",
                 ha="center", va="center", fontsize=12, transform=ax.transAxes)
         _suptitle(fig, title, log)
-        return _save(fig, path, formats)
+        return fig
     fine = {col: _trace_column(log, col) for col, _, _ in VOLTAGES}
     traced = all(f is not None for f in fine.values())
     t = _time(log)
@@ -526,7 +535,7 @@ def fig8_voltages(path: Path, log: RunLog, formats: tuple[str, ...] = ("png",)) 
         zoom.text(1.0, -0.32, "zoom: the shaded interval above; vertical lines at the sampling instants",
                   transform=zoom.transAxes, ha="right", va="top", fontsize=7, color="0.3")
     _suptitle(fig, title, log)
-    return _save(fig, path, formats)
+    return fig
 
 
 def _clip_to_bulk(ax, per_sample: np.ndarray, fine: np.ndarray) -> None:
@@ -546,7 +555,7 @@ def _clip_to_bulk(ax, per_sample: np.ndarray, fine: np.ndarray) -> None:
                 bbox=dict(facecolor="white", edgecolor="none", alpha=0.8, pad=1))
 
 
-def fig9_errors(path: Path, log: RunLog, formats: tuple[str, ...] = ("png",)) -> Path:
+def fig9_errors(log: RunLog) -> Figure:
     """The controller's errors (from odometry, what it sees), solid, and the true errors, dashed;
     positions in mm, heading in mrad."""
     s = log.signals
@@ -559,16 +568,16 @@ def fig9_errors(path: Path, log: RunLog, formats: tuple[str, ...] = ("png",)) ->
     rows = [Row("e1", r"$e_1 = x_1 - x_{1d}$ [mm]", "tab:blue", False, "odometry", 1000.0, true.get("e1")),
             Row("e2", r"$e_2 = x_2 - x_{2d}$ [mm]", "tab:orange", False, "odometry", 1000.0, true.get("e2")),
             Row("e3", r"$e_3 = \theta_0 - \theta_{0d}$ [mrad]", "tab:green", False, "odometry", 1000.0, true.get("e3"))]
-    return _panels(path, log, "Fig. 9: state errors from odometry (what the controller sees), "
-                              "true errors dashed", rows, formats=formats)
+    return _panels(log, "Fig. 9: state errors from odometry (what the controller sees), "
+                              "true errors dashed", rows)
 
 
-def controller_signals(path: Path, log: RunLog, formats: tuple[str, ...] = ("png",)) -> Path:
+def controller_signals(log: RunLog) -> Figure:
     rows = []
     for i, c in enumerate(log.numeric_columns()):
         label, held = COLUMN_LABELS.get(c, (c, False))
         rows.append(Row(c, label, f"C{i % 10}", held))
-    return _panels(path, log, f"Signals of the {log.part('controller')} controller", rows, formats=formats)
+    return _panels(log, f"Signals of the {log.part('controller')} controller", rows)
 
 
 # (file, figure, whether the run has what it draws)
@@ -588,4 +597,4 @@ def write_figures(run_dir: Path, log: RunLog, formats: tuple[str, ...] | str = (
     formats = parse_formats(formats) if isinstance(formats, str) else parse_formats(",".join(formats))
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    return [draw(run_dir / name, log, formats) for name, draw, applies in FIGURES if applies(log)]
+    return [_save(draw(log), run_dir / name, formats) for name, draw, applies in FIGURES if applies(log)]

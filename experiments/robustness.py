@@ -1,6 +1,8 @@
 """The robustness study: which faults of a real prototype each design survives, on MuJoCo.
 
     python experiments/robustness.py --out DIR [--quick] [--workers N] [--backend ray [--address A]]
+    python experiments/robustness.py --out DIR --report      # tables and figures again, from results.csv
+    ... [--figure-format png,pdf,svg]                         # the figures in each format
 
 For each fault at several levels and, where the fault has a random side, many seeds, it runs the
 paper's experiment setup (T = 0.5 s, eps = 0.05) on the paper path and the figure-eight with the
@@ -9,11 +11,12 @@ encoder noise and missed counts, which wheel is larger and by how much within th
 axle's sign, where the slip patch lies on the path, where the payload sits. Faults without a
 random side (floor friction, delay, battery sag, castor friction) run once per level.
 Writes DIR/runs (one run directory each), DIR/results.csv, DIR/results.md (median, 95th
-percentile and maximum true position error, failure rate) and DIR/fault_<name>.png.
+percentile and maximum true position error, failure rate), DIR/summary.csv and DIR/fault_<name>.png.
 """
 from __future__ import annotations
 
 import argparse
+import csv
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -23,8 +26,9 @@ import numpy as np
 from dwmr.arguments import Parser, count
 from dwmr.references import make_reference
 from dwmr.baselines import TRACKERS
+from dwmr.figures import figure_formats
 from dwmr.spec import RunSpec
-from dwmr.sweep import BACKENDS, run_study, write_table
+from dwmr.sweep import BACKENDS, run_study, study_folder, write_table
 
 T = 0.5
 PATCH_HALF = 0.25  # m: a 0.5 m x 0.5 m low-friction patch
@@ -165,6 +169,26 @@ def wide_table(summary: list[dict], path: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def read_rows(path: Path) -> list[dict]:
+    """results.csv's rows, with the fault level and the error as numbers (NaN where a run failed)."""
+    with open(path) as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:
+        r["level"] = float(r["level"])
+        r["max_position_error_true"] = float(r["max_position_error_true"] or "nan")
+    return rows
+
+
+def report(rows: list[dict], name, formats: tuple[str, ...] = ("png",)) -> None:
+    """summary.csv, results.md and the figures (in each of `formats`) from the rows of results.csv."""
+    summary = summarise(rows)
+    write_table(summary, name("summary.csv"))
+    wide = "".join(f"\n## {p} path: median (95th percentile) over seeds, mm\n\n{wide_table(summary, p)}"
+                   for p in dict.fromkeys(s["path"] for s in summary))
+    name("results.md").write_text(markdown(summary) + wide)
+    plot(summary, name, formats)
+
+
 def plot(summary: list[dict], name, formats: tuple[str, ...] = ("png",)) -> list[Path]:
     """fault_NAME per fault: one panel per path, the fault's levels (in FAULTS order, the nominal
     first) evenly spaced on x, each controller's median of the max true position error over seeds
@@ -220,8 +244,9 @@ def plot(summary: list[dict], name, formats: tuple[str, ...] = ("png",)) -> list
         handles = [Line2D([], [], color=style[c][0], ls=style[c][1], marker=style[c][2], ms=5, label=c)
                    for c in controllers]
         handles += [Line2D([], [], color="0.3", marker="o", ms=4, ls="", label="median over seeds"),
-                    Line2D([], [], color="0.3", marker="_", ms=10, ls="", label="whisker: 95th percentile"),
-                    Line2D([], [], color="0.3", marker="x", ms=7, mew=1.6, ls="", label="failed at every seed")]
+                    Line2D([], [], color="0.3", marker="_", ms=10, ls="", label="whisker: 95th percentile")]
+        if any(s["failure_rate"] == 1 for s in summary if s["fault"] == fault):
+            handles.append(Line2D([], [], color="0.3", marker="x", ms=7, mew=1.6, ls="", label="failed at every seed"))
         fig.legend(handles=handles, loc="outside right upper", fontsize=8, frameon=False)
         fig.suptitle(f"Robustness to {fault.replace('_', ' ')}: MuJoCo, T = {T:g} s", fontsize=11)
         for fmt in formats:
@@ -244,6 +269,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--backend", choices=BACKENDS, default="process", help="process (default) or ray")
     p.add_argument("--address", default=None, help="with --backend ray: an existing cluster's address")
     p.add_argument("--force", action="store_true", help="recompute every run, finished or not")
+    p.add_argument("--report", action="store_true", help="only rewrite the tables and figures from results.csv")
+    p.add_argument("--figure-format", type=figure_formats, default=("png",), metavar="FORMATS",
+                   help="the figures' formats, comma-separated from png, pdf, svg (default: png)")
     args = p.parse_args(argv)
     axes = dict(QUICK if args.quick else FULL)
     if args.paths:
@@ -256,13 +284,17 @@ def main(argv: list[str] | None = None) -> int:
 
     def tables(rows: list[dict], name) -> None:
         write_table(rows, name("results.csv"))
-        summary = summarise(rows)
-        write_table(summary, name("summary.csv"))
-        wide = "".join(f"\n## {p} path: median (95th percentile) over seeds, mm\n\n{wide_table(summary, p)}"
-                       for p in dict.fromkeys(s["path"] for s in summary))
-        name("results.md").write_text(markdown(summary) + wide)
-        plot(summary, name)
+        report(rows, name, args.figure_format)
 
+    if args.report:
+        if not (args.out / "results.csv").exists():
+            p.error(f"--report: no results.csv in {args.out}")
+        try:  # the tables are rewritten only in a folder this study wrote
+            study_folder(args.out, p.prog)
+        except ValueError as exc:
+            p.error(str(exc))
+        report(read_rows(args.out / "results.csv"), lambda base: args.out / base, args.figure_format)
+        return 0
     return run_study(p.prog, args.out, [s for _, s in labelled], [labels for labels, _ in labelled], tables,
                      workers=args.workers, backend=args.backend, address=args.address,
                      progress=sys.stderr.isatty(), force=args.force)

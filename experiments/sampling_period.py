@@ -2,6 +2,7 @@
 
     python experiments/sampling_period.py --out DIR [--quick] [--workers N] [--force] [--check DESIGN]
     python experiments/sampling_period.py --out DIR --report      # tables and figures again, from results.csv
+    ... [--figure-format png,pdf,svg]                                # the figures in each format
 
 Protocol. Every design reads the same reference (a continuous trajectory sampled at kT). Each
 design is run over T, paths, plants and scenarios in three gain settings (column `gains`):
@@ -23,7 +24,8 @@ reference poses ahead (`preview`), which carry the held inputs.
 Writes DIR/runs (one run directory each; finished runs are never recomputed, so a killed study
 resumes), DIR/tuning.csv (the training runs and each design's chosen lambda), DIR/results.csv
 (one row per evaluation run), and from the CSV alone DIR/results.md (tables),
-DIR/targets.md (the targets of exact_robust and exact_point, checked) and DIR/error_vs_T_PATH.png.
+DIR/targets.md (the targets of exact_robust and exact_point, checked) and DIR/error_vs_T_PATH.png
+(and .pdf, .svg with --figure-format).
 """
 from __future__ import annotations
 
@@ -38,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from dwmr.arguments import Parser, count
+from dwmr.figures import figure_formats
 from dwmr.laws_robust import robust_poles
 from dwmr.spec import RunSpec
 from dwmr.sweep import run_study, study_folder, write_table
@@ -409,6 +412,7 @@ def plot(rows: list[dict], name: Callable[[str], Path], formats: tuple[str, ...]
         fig = Figure(figsize=(3.9 * ncol + 2.6, 3.3 * math.ceil(len(panels) / ncol) + 0.8), layout="constrained")
         FigureCanvasAgg(fig)
         axes = fig.subplots(math.ceil(len(panels) / ncol), ncol, squeeze=False, sharex=True).ravel()
+        drawn = set()  # which of the slope, floor and failure marks a panel drew: their legend entries
         for ax, (scenario, plant) in zip(axes, panels):
             values, floored = [], []
             for d in names:
@@ -429,9 +433,11 @@ def plot(rows: list[dict], name: Callable[[str], Path], formats: tuple[str, ...]
                 if failed:
                     ax.plot(failed, [0.93] * len(failed), "x", color=color, ms=7, mew=1.6,
                             transform=ax.get_xaxis_transform(), clip_on=False)
+                    drawn.add("failed")
             if len(Ts) > 1 and values:  # first order, through the panel's median at its middle T
                 T_mid = Ts[len(Ts) // 2]
                 ax.plot(Ts, np.median(values) * Ts / T_mid, color="0.3", lw=1.0, ls=(0, (1, 1.5)))
+                drawn.add("slope")
             ax.set_xscale("log")
             ax.set_yscale("log")
             top = max(values, default=10 * FLOOR_MM)
@@ -439,6 +445,7 @@ def plot(rows: list[dict], name: Callable[[str], Path], formats: tuple[str, ...]
             ax.set_ylim(bottom, top * 6)
             if floored:  # which curves lie on the floor, where they cannot be told apart
                 ax.axhspan(FLOOR_MM / 3, FLOOR_MM * 1.15, color="0.88", lw=0, zorder=0)
+                drawn.add("floor")
                 ax.text(0.02, 0.035, textwrap.fill("on the floor: " + "; ".join(floored), 60), transform=ax.transAxes,
                         fontsize=6.5, va="bottom", ha="left", color="0.2", in_layout=False,
                         bbox=dict(facecolor="white", edgecolor="none", alpha=0.8, pad=1))
@@ -454,33 +461,35 @@ def plot(rows: list[dict], name: Callable[[str], Path], formats: tuple[str, ...]
         for ax in axes[-ncol:]:
             ax.set_xlabel("sampling period T [s]")
         handles = [Line2D([], [], color=style[d][0], ls=style[d][1], marker=style[d][2], ms=4, label=d) for d in names]
-        handles += [Line2D([], [], color="0.3", ls=(0, (1, 1.5)), label="first order: error ~ T"),
-                    Patch(color="0.88", label=f"below {FLOOR_MM:g} mm: round-off"),
-                    Line2D([], [], color="0.3", ls="", marker="x", mew=1.6, ms=7, label="run failed")]
+        marks = {"slope": Line2D([], [], color="0.3", ls=(0, (1, 1.5)), label="first order: error ~ T"),
+                 "floor": Patch(color="0.88", label=f"below {FLOOR_MM:g} mm: round-off"),
+                 "failed": Line2D([], [], color="0.3", ls="", marker="x", mew=1.6, ms=7, label="run failed")}
+        handles += [h for key, h in marks.items() if key in drawn]
         fig.legend(handles=handles, loc="outside right upper", fontsize=8, frameon=False, title="design", title_fontsize=8)
         fig.suptitle(f"{path} path: max true position error against T, matched gains "
                      f"(every design's error dynamics at {LAMBDA_MATCHED:g} rad/s)", fontsize=10)
         for fmt in formats:
-            fig.savefig(name(f"error_vs_T_{path}.{fmt}"), dpi=110)
             written.append(name(f"error_vs_T_{path}.{fmt}"))
+            fig.savefig(written[-1], dpi=110)
     return written
 
 
-def report(csv_path: Path, name: Callable[[str], Path]) -> None:
-    """results.md, targets.md and the figures, from results.csv alone; name(base) is each file's path."""
+def report(csv_path: Path, name: Callable[[str], Path], formats: tuple[str, ...] = ("png",)) -> None:
+    """results.md, targets.md and the figures (in each of `formats`), from results.csv alone;
+    name(base) is each file's path."""
     rows = read_rows(csv_path)
     best, _ = best_designs(rows)
     name("results.md").write_text("# Sampling-period study\n" + best + transients(rows) + tables(rows))
     name("targets.md").write_text(targets_md(rows))
-    plot(rows, name)
+    plot(rows, name, formats)
 
 
-def write_tables(rows: list[dict], name: Callable[[str], Path]) -> None:
+def write_tables(rows: list[dict], name: Callable[[str], Path], formats: tuple[str, ...] = ("png",)) -> None:
     """results.csv (switches only for the designs that commute), then the report from it."""
     commutes = {d.label: d.commutes for d in DESIGNS}
     rows = [{**r, "switches": r["switches"] if commutes[r["design"]] else ""} for r in rows]
     write_table(rows, name("results.csv"))
-    report(name("results.csv"), name)
+    report(name("results.csv"), name, formats)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -491,6 +500,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=count(1, "processes", maximum=256), default=None, help="worker processes (default: all cores)")
     p.add_argument("--force", action="store_true", help="recompute every run, finished or not")
     p.add_argument("--report", action="store_true", help="only rewrite the tables and figures from results.csv")
+    p.add_argument("--figure-format", type=figure_formats, default=("png",), metavar="FORMATS",
+                   help="the figures' formats, comma-separated from png, pdf, svg (default: png)")
     p.add_argument("--check", choices=("exact_robust", "exact_point"), default=None,
                    help="exit with status 1 unless this design meets every target of targets.md")
     args = p.parse_args(argv)
@@ -502,7 +513,7 @@ def main(argv: list[str] | None = None) -> int:
             study_folder(args.out, p.prog)
         except ValueError as exc:
             p.error(str(exc))
-        report(args.out / "results.csv", lambda base: args.out / base)
+        report(args.out / "results.csv", lambda base: args.out / base, args.figure_format)
     else:
         sweep_options = dict(workers=args.workers, progress=sys.stderr.isatty(), force=args.force)
         training = training_grid(axes)
@@ -514,7 +525,7 @@ def main(argv: list[str] | None = None) -> int:
             chosen = choose(list(csv.DictReader(fh)))
         evaluation = evaluation_grid(axes, chosen)
         status = run_study(p.prog, args.out, [s for _, s in evaluation], [labels for labels, _ in evaluation],
-                           write_tables, **sweep_options)
+                           lambda rows, name: write_tables(rows, name, args.figure_format), **sweep_options)
         if status:
             return status
     if args.check:

@@ -98,3 +98,143 @@ def test_a_controller_without_the_papers_columns_gets_no_paper_panels(tmp_path, 
     assert [p.name for p in paths] == [n for n in NAMES if n != "fig6_commutation.png"]
     for p in paths:
         _check_png(p, min_colours=4)
+
+
+# -- figures fit for a paper: the zoom of Fig. 5, the voltages of Fig. 8, nothing colliding ----------
+
+from matplotlib.transforms import Bbox  # noqa: E402
+
+from dwmr import figures  # noqa: E402
+
+
+def _layout(fig):
+    """The figure drawn: (renderer, its main axes' boxes, every legend's box, the title's box)."""
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    axes = [ax for ax in fig.axes if ax.get_visible() and ax.axison]  # insets are child axes, not in fig.axes
+    legends = [lg for lg in [*fig.legends, *(ax.get_legend() for ax in fig.axes)] if lg is not None]
+    return r, [ax.get_window_extent(r) for ax in axes], [lg.get_window_extent(r) for lg in legends], \
+        fig._suptitle.get_window_extent(r) if fig._suptitle else None
+
+
+def assert_nothing_collides(fig):
+    """No legend covers a panel or another legend, the title covers no panel or legend, and the
+    title and legends lie inside the figure."""
+    r, panels, legends, title = _layout(fig)
+    page = Bbox.from_bounds(0, 0, *fig.canvas.get_width_height())
+    for i, lg in enumerate(legends):
+        assert not any(lg.overlaps(p) for p in panels), "a legend covers a panel"
+        assert not any(lg.overlaps(o) for o in legends[i + 1:]), "two legends overlap"
+        assert page.contains(lg.x0, lg.y0) and page.contains(lg.x1, lg.y1), "a legend leaves the figure"
+    if title is not None:
+        assert not any(title.overlaps(b) for b in panels + legends), "the title covers a panel or legend"
+        assert title.x0 >= -1 and title.x1 <= page.x1 + 1, "the title is wider than the figure"
+
+
+def _logs(kinematic_log):
+    from conftest import make_synthetic_log
+
+    long = make_synthetic_log()
+    long.config["plant"]["faults"] = {"encoder_noise_counts": 2.0, "seed": 3, "delay_s": 0.02,
+                                      "slip_patch": [1.0, 0.5, 0.25, 0.2, 0.1], "payload_mass": 5.0}
+    long.config["init_error"] = [0.05, -0.05, 0.1]
+    return {"synthetic": make_synthetic_log(), "kinematic": kinematic_log, "long subtitle": long}
+
+
+@pytest.mark.parametrize("which", ["synthetic", "kinematic", "long subtitle"])
+def test_no_figure_has_colliding_legends_or_titles(which, kinematic_log):
+    log = _logs(kinematic_log)[which]
+    for name, draw, applies in figures.FIGURES:
+        if applies(log):
+            assert_nothing_collides(draw(log)), name
+
+
+def test_fig5_snapshot_labels_overlap_nothing(synthetic_log):
+    """Each time label of Fig. 5 lies clear of every outline and of the other labels, in the axes."""
+    fig = figures.fig5_path(synthetic_log)
+    r, _, _, _ = _layout(fig)
+    ax = fig.axes[0]
+    labels = [t for t in ax.texts if t.get_text().endswith(" s")]
+    snaps = figures.geo.snapshot_poses(synthetic_log)
+    assert [t.get_text() for t in labels] == [f"{t:g} s" for t in snaps[:, 0]]
+    robot = figures.geo.of_run(synthetic_log.config)
+    outlines = [np.vstack(robot.outline_at(x, y, th)) for _, x, y, th in snaps]
+    boxes = [Bbox(ax.transData.transform(np.vstack([o.min(axis=0), o.max(axis=0)]))) for o in outlines]
+    text_boxes = [t.get_window_extent(r) for t in labels]
+    inside = ax.get_window_extent(r)
+    for i, b in enumerate(text_boxes):
+        assert not any(b.overlaps(o) for o in boxes), labels[i].get_text()
+        assert not any(b.overlaps(o) for o in text_boxes[i + 1:]), labels[i].get_text()
+        assert inside.contains(b.x0, b.y0) and inside.contains(b.x1, b.y1)
+
+
+def test_fig5_zooms_on_the_largest_error_when_it_is_invisible_at_full_scale(synthetic_log):
+    s = synthetic_log.signals
+    err = np.hypot(s["x1_true"] - s["x1_d"], s["x2_true"] - s["x2_d"])
+    span = max(np.ptp(s["x1_d"]), np.ptp(s["x2_d"]))
+    assert err.max() < figures.VISIBLE * span  # the synthetic run's 2 cm on a 4 m path
+    k, x, y, half = figures.zoom_window(synthetic_log)
+    assert k == int(np.argmax(err))
+    for a, b in (("x1_d", "x2_d"), ("x1_true", "x2_true"), ("x1", "x2")):  # the three poses in view
+        assert abs(s[a][k] - x) <= half and abs(s[b][k] - y) <= half
+    assert half < 0.05 * span  # magnified
+    fig = figures.fig5_path(synthetic_log)
+    insets = fig.axes[0].child_axes
+    assert len(insets) == 1
+    np.testing.assert_allclose(insets[0].get_xlim(), (x - half, x + half), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(insets[0].get_ylim(), (y - half, y + half), rtol=0, atol=1e-12)
+    _, panels, legends, title = _layout(fig)
+    box = insets[0].get_window_extent(fig.canvas.get_renderer())
+    here = fig.axes[0].transData.transform([[x, y]])[0]
+    assert not box.contains(*here)  # the zoom does not cover the place it magnifies
+
+
+def test_fig5_has_no_zoom_where_the_errors_are_visible(synthetic_log):
+    s = synthetic_log.signals
+    for a, b in (("x1_true", "x1_d"), ("x2_true", "x2_d")):
+        s[a] = s[b] + 30 * (s[a] - s[b])  # 60 cm: plain at full scale
+    synthetic_log.trace = None
+    assert figures.zoom_window(synthetic_log) is None
+    assert not figures.fig5_path(synthetic_log).axes[0].child_axes
+
+
+def test_the_voltage_range_within_each_sample_holds_every_tick_of_that_interval(synthetic_log):
+    """Fig. 8's band: the least and largest 1 kHz value in (kT, (k+1)T], here of a saw tooth
+    whose extremes in each interval are known."""
+    T, n = synthetic_log.T, synthetic_log.samples
+    per = int(round(T * 1000))  # ticks per sample
+    i = np.arange(1, n * per + 1)  # tick i at i ms closes the step (i - 1, i] ms
+    k_of = (i - 1) // per
+    v = k_of + 10.0 * (i - per * k_of) / per  # in sample k: k + 10 / per ... k + 10
+    lo, hi = figures.sample_range(synthetic_log, i / 1000.0, v)
+    k = np.arange(n)
+    np.testing.assert_allclose(lo, k + 10.0 / per, rtol=0, atol=1e-12)  # the tick at kT + 1 ms
+    np.testing.assert_allclose(hi, k + 10.0, rtol=0, atol=1e-12)  # the tick at (k+1)T
+
+
+def test_fig8_draws_each_mean_over_its_own_sample_interval_and_zooms_on_the_1khz_peak(synthetic_log):
+    tr = synthetic_log.trace
+    c = synthetic_log.trace_columns
+    tr[7000, c.index("v_l")] = 11.5  # a 1 kHz spike at t = 7 s
+    fig = figures.fig8_voltages(synthetic_log)
+    full_r, full_l, zoom_r, zoom_l = fig.axes
+    T, s = synthetic_log.T, synthetic_log.signals
+    step = next(ln for ln in full_r.get_lines() if ln.get_label().startswith("mean over the sample"))
+    tx, ty = step.get_data()
+    np.testing.assert_array_equal(tx, np.append(s["t"], s["t"][-1] + T))  # drawn from kT, held to (k+1)T
+    np.testing.assert_array_equal(ty[:-1], s["v_r"])
+    for zoom in (zoom_r, zoom_l):
+        lo, hi = zoom.get_xlim()
+        assert lo <= 7.0 <= hi and hi - lo == pytest.approx(figures.ZOOM_SAMPLES * T, abs=1e-12)
+        assert lo / T == pytest.approx(round(lo / T), abs=1e-9)  # starts at a sampling instant
+    assert "11.5 V" in " ".join(t.get_text() for t in full_l.texts)  # the clipped peak is named
+    assert full_l.get_ylim()[1] < 11.5  # and the panel is scaled to the bulk
+
+
+def test_the_controller_figure_names_the_papers_columns_in_mathtext(synthetic_log):
+    fig = figures.controller_signals(synthetic_log)
+    assert [ax.get_ylabel() for ax in fig.axes] == [figures.COLUMN_LABELS[c][0] for c in synthetic_log.numeric_columns()]
+    # the held columns (w1, w2, xi2) are steps of len + 1 points, the others lines through the samples
+    n = synthetic_log.samples
+    for ax, c in zip(fig.axes, synthetic_log.numeric_columns()):
+        assert len(ax.get_lines()[0].get_xdata()) == (n + 1 if figures.COLUMN_LABELS[c][1] else n), c
