@@ -1,23 +1,29 @@
-"""The figures of a run, after Section 5.2 (Figs. 5-9): `write_figures(run_dir, log)` writes PNGs.
+"""The figures of a run, after Section 5.2 (Figs. 5-9): `write_figures(run_dir, log, formats)`.
 
-    fig5_path.png         reference, true and odometry paths, robot outline every 7 s (Fig. 5)
-    fig6_commutation.png  the active law against time, as a step plot (Fig. 6); only for a
+    fig5_path             reference (its exact arcs), true and odometry paths, the robot every 7 s
+                          with its time beside it (Fig. 5); a zoom inset on the largest error
+                          where the errors are invisible at full scale
+    fig6_commutation      the active law against time, as a step plot (Fig. 6); only for a
                           controller with the paper's `law` column
-    fig7_inputs.png       w1 and w2 against time, two panels (Fig. 7), for a controller with those
-                          columns; for any other, the held inputs u1 and u2
-    fig8_voltages.png     V_R and V_L against time (Fig. 8); on the kinematic plant, which has no
-                          motors, a figure that says so
-    fig9_errors.png       e1, e2, e3 against time, three panels (Fig. 9)
-    controller.png        one panel per numeric column the controller declares (dwmr.controller)
+    fig7_inputs           w1 and w2 against time, held over each sample (Fig. 7), for a controller
+                          with those columns; for any other, the held inputs u1 and u2
+    fig8_voltages         V_R and V_L (Fig. 8): each sample's mean voltage held over its interval,
+                          over the range of the 1 kHz voltage within it, and a zoom on the 1 kHz
+                          voltage; on the kinematic plant, which has no motors, a figure that says so
+    fig9_errors           e1, e2 (mm), e3 (mrad) from odometry, and the true errors dashed (Fig. 9)
+    controller            one panel per numeric column the controller declares (dwmr.controller)
 
-Matplotlib's Agg backend through the object API (no pyplot, no display, no global figure state):
-each figure is dropped after saving, so many runs in one process do not accumulate memory.
+each as .png, .pdf or .svg (FORMATS). Every title names the run (path, plant, controller, T, eps,
+faults, initial error); legends sit outside the data. Each figure is a function of the RunLog that
+returns a Matplotlib Figure (Agg, the object API: no pyplot, no display, no global state), saved
+and dropped by `write_figures`, so many runs in one process do not accumulate memory. The studies'
+figures (experiments/) share DESIGN_STYLES and readable_log_axis.
 """
 from __future__ import annotations
 
 import textwrap
-from pathlib import Path
 from collections.abc import Callable
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -206,13 +212,15 @@ def _draw_paths(ax, log: RunLog, paths: dict, samples: bool = False) -> None:
 
 
 VISIBLE = 0.01  # an error below this fraction of the plot's span is invisible at full scale: zoom
+ROUND_OFF = 1e-6  # m: below this the paths coincide at any zoom (the exact design on the exact model)
 CORNERS = {"upper left": (0.0, 1.0), "upper right": (1.0, 1.0), "lower left": (0.0, 0.0), "lower right": (1.0, 0.0)}
 INSET = 0.36  # the zoom's side, a fraction of the axes
 
 
 def zoom_window(log: RunLog) -> tuple[int, float, float, float] | None:
     """(k, x, y, half side) of a square about the largest true position error at a sample, when it
-    is invisible at full scale (below VISIBLE of the reference's span); None otherwise."""
+    is invisible at full scale (below VISIBLE of the reference's span) but not round-off (above
+    ROUND_OFF); None otherwise."""
     s = log.signals
     need = {"x1_true", "x2_true", "x1_d", "x2_d", "x1", "x2"}
     if not need <= set(s) or log.samples < 2:
@@ -225,7 +233,7 @@ def zoom_window(log: RunLog) -> tuple[int, float, float, float] | None:
     k = int(np.nanargmax(err))
     ref = pts[0][np.isfinite(pts[0]).all(axis=1)]
     span = float(np.max(np.ptp(ref, axis=0))) if len(ref) else 0.0
-    if not span or err[k] >= VISIBLE * span:
+    if not span or err[k] >= VISIBLE * span or err[k] < ROUND_OFF:
         return None
     here = pts[:, k][np.isfinite(pts[:, k]).all(axis=1)]
     lo, hi = here.min(axis=0), here.max(axis=0)
@@ -347,7 +355,9 @@ def fig5_path(log: RunLog) -> Figure:
     ax.set_xlabel(r"$x_1$ [m]")
     ax.set_ylabel(r"$x_2$ [m]")
     ax.grid(True, lw=0.3)
-    _suptitle(fig, "Fig. 5: robot following the prescribed trajectory", log)
+    err = np.hypot(np.asarray(s["x1_true"], dtype=float) - s["x1_d"], np.asarray(s["x2_true"], dtype=float) - s["x2_d"])
+    worst = f" (max true position error {1000 * np.nanmax(err):.3g} mm)" if np.isfinite(err).any() else ""
+    _suptitle(fig, f"Fig. 5: robot following the prescribed trajectory{worst}", log)
     fig.canvas.draw()  # fixes the layout and limits that the zoom and labels are placed in
     drawn = np.vstack([np.column_stack(xy)[np.isfinite(np.column_stack(xy)).all(axis=1)] for xy in paths.values()]
                       + outlines)
@@ -407,6 +417,9 @@ COLUMN_LABELS = {
     "xi1": (r"$\xi_1$ [rad]", False), "xi2": (r"$\xi_2$ [rad/s]", True),
     "w1": (r"$w_1$ [m/s]", True), "w2": (r"$w_2$ [rad/s]", True),
     "dist": (r"$\xi_2 + w_2$ to $\bar S$ [rad/s]", False),
+    "e_x": (r"$e_x$ [m]", False), "e_y": (r"$e_y$ [m]", False), "e_theta": (r"$e_\theta$ [rad]", False),
+    "u1_next": (r"next $u_1$ [m/s]", True), "accel": (r"$a$ [m/s$^2$]", True),
+    "eP1": (r"$e_{P1}$ [m]", False), "eP2": (r"$e_{P2}$ [m]", False),
 }
 
 

@@ -380,6 +380,14 @@ def study_folder(out: Path, study: str) -> Path:
     return out
 
 
+def report_folder(out: Path, study: str) -> Path:
+    """The folder a study's `--report` rewrites from its results.csv: one this study wrote (its
+    marker) that holds a results.csv. ValueError (one line) otherwise."""
+    if not (Path(out) / "results.csv").exists():
+        raise ValueError(f"--report: no results.csv in {out}")
+    return study_folder(out, study)
+
+
 def _study_marker(out: Path) -> dict | None:
     try:
         m = json.loads((out / STUDY_MARKER).read_text())

@@ -28,7 +28,7 @@ from dwmr.references import make_reference
 from dwmr.baselines import TRACKERS
 from dwmr.figures import figure_formats
 from dwmr.spec import RunSpec
-from dwmr.sweep import BACKENDS, run_study, study_folder, write_table
+from dwmr.sweep import BACKENDS, report_folder, run_study, write_table
 
 T = 0.5
 PATCH_HALF = 0.25  # m: a 0.5 m x 0.5 m low-friction patch
@@ -287,10 +287,8 @@ def main(argv: list[str] | None = None) -> int:
         report(rows, name, args.figure_format)
 
     if args.report:
-        if not (args.out / "results.csv").exists():
-            p.error(f"--report: no results.csv in {args.out}")
         try:  # the tables are rewritten only in a folder this study wrote
-            study_folder(args.out, p.prog)
+            report_folder(args.out, p.prog)
         except ValueError as exc:
             p.error(str(exc))
         report(read_rows(args.out / "results.csv"), lambda base: args.out / base, args.figure_format)

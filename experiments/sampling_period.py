@@ -43,7 +43,7 @@ from dwmr.arguments import Parser, count
 from dwmr.figures import figure_formats
 from dwmr.laws_robust import robust_poles
 from dwmr.spec import RunSpec
-from dwmr.sweep import run_study, study_folder, write_table
+from dwmr.sweep import report_folder, run_study, write_table
 
 LAMBDA_MATCHED = 1.0  # rad/s
 LAMBDA_GRID = (0.25, 0.5, 1.0, 2.0, 4.0)  # rad/s
@@ -507,10 +507,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     axes = QUICK if args.quick else FULL
     if args.report:
-        if not (args.out / "results.csv").exists():
-            p.error(f"--report: no results.csv in {args.out}")
         try:  # the tables are rewritten only in a folder this study wrote
-            study_folder(args.out, p.prog)
+            report_folder(args.out, p.prog)
         except ValueError as exc:
             p.error(str(exc))
         report(args.out / "results.csv", lambda base: args.out / base, args.figure_format)
