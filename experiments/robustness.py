@@ -234,6 +234,12 @@ def plot(summary: list[dict], name, formats: tuple[str, ...] = ("png",)) -> list
                     ax.plot(failed, [0.95] * len(failed), "x", color=color, ms=7, mew=1.6,
                             transform=ax.get_xaxis_transform(), clip_on=False)
             ax.set_yscale("log")
+            values = [1000 * v for c in controllers for f, lv in columns
+                      if (s := cell.get((f, lv, path, c))) is not None and s["failure_rate"] < 1
+                      for v in (s["median"], s["p95"]) if np.isfinite(v) and v > 0]
+            if values:  # the data in the lower 85 %: the crosses of failed runs stay clear above
+                lo, hi = min(values) / 1.3, max(values) * 1.3
+                ax.set_ylim(lo, lo * (hi / lo) ** (1 / 0.85))
             ax.set_xticks(range(len(columns)), ["nominal"] + [f"{lv:g}" for lv in levels])
             ax.set_xlim(-0.5, len(columns) - 0.5)
             ax.set_xlabel(f"{fault.replace('_', ' ')}: {FAULTS[fault][0] if fault in FAULTS else 'level'}")
