@@ -433,7 +433,9 @@ def _draw_row(ax, log: RunLog, row: Row, sat: np.ndarray) -> None:
     else:
         ax.plot(t, y, color=row.color, lw=1.2, label=row.name)
     if sat.any():
-        ax.plot(t[sat], y[sat], "x", color="tab:red", ms=4, label="saturated")
+        # a tick under the panel's data for each sample with a saturated tick: never over the curve
+        ax.plot(t[sat] + 0.5 * log.T, np.full(int(sat.sum()), 0.03), "|", color="tab:red", ms=6, mew=1.0,
+                transform=ax.get_xaxis_transform(), label="saturated within the sample")
     _legend_above(ax)
     ax.set_ylabel(row.label)
     ax.grid(True, lw=0.3)
