@@ -129,18 +129,19 @@ def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
     return np.column_stack([q[:, 1], q[:, 2], q[:, 3], q[:, 0]])
 
 
-def _axis_angle_wxyz(axis, angle: float) -> np.ndarray:
+def _axis_angle_wxyz(axis, angles: np.ndarray) -> np.ndarray:
+    """Rotations by each of `angles` about `axis` as (w, x, y, z) quaternions, shape (n, 4)."""
     a = np.asarray(axis, dtype=float)
-    a = a / np.linalg.norm(a)
-    return np.concatenate([[np.cos(0.5 * angle)], np.sin(0.5 * angle) * a])
+    half = 0.5 * np.asarray(angles, dtype=float)[:, None]
+    return np.hstack([np.cos(half), np.sin(half) * (a / np.linalg.norm(a))])
 
 
-def _mul_wxyz(p, q) -> np.ndarray:
-    """Hamilton product p q of (w, x, y, z) quaternions."""
+def _mul_wxyz(p, q: np.ndarray) -> np.ndarray:
+    """Hamilton products p q of a (w, x, y, z) quaternion p and rows q, shape (n, 4)."""
     pw, px, py, pz = p
-    qw, qx, qy, qz = q
-    return np.array([pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
-                     pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw])
+    qw, qx, qy, qz = np.asarray(q, dtype=float).T
+    return np.column_stack([pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
+                            pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw])
 
 
 def _rgba(rgba) -> list[int]:
@@ -398,7 +399,7 @@ def _log_floor(rec: rr.RecordingStream, log: RunLog) -> None:
         entity = f"floor/robot/{body.name}"
         if body.angle is not None and traced and body.angle in log.trace_columns:
             phi = np.asarray(log.trace[::every, log.trace_columns.index(body.angle)], dtype=float)
-            quats = np.array([_mul_wxyz(body.quat, _axis_angle_wxyz(body.axis, a)) for a in phi])
+            quats = _mul_wxyz(body.quat, _axis_angle_wxyz(body.axis, phi))
             rec.send_columns(entity, indexes=_time_columns(t_true, k_rows),
                              columns=rr.Transform3D.columns(translation=np.tile(body.pos, (len(phi), 1)),
                                                             quaternion=_xyzw(quats)))

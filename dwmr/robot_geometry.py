@@ -213,17 +213,29 @@ def _model_params(config: dict):
         return ModelParams()
 
 
+def _scene_faults(config: dict):
+    from dwmr.options import build
+    from dwmr.prototype.faults import Faults
+
+    faults = (config.get("plant") or {}).get("faults")
+    try:
+        return build(Faults, faults, "faults").scene if isinstance(faults, dict) else Faults()
+    except (TypeError, ValueError):  # an older run's config: the scene without faults
+        return Faults()
+
+
 def model_bodies(config: dict | None = None) -> tuple[float, tuple[Body, ...]]:
     """(chassis height above the floor, the robot's bodies) of the run's simulated robot, read
-    from the compiled MuJoCo model (`dwmr.prototype.model.compile_model` of the config's plant
-    model; the nominal robot for a plant without one): geom types, sizes, positions and
+    from the compiled MuJoCo model (`dwmr.prototype.physics.compiled` of the config's plant model
+    and scene faults, the nominal robot for a plant without one: in the process that ran the
+    plant, the very model it stepped, from the compile cache): geom types, sizes, positions and
     orientations and body placements as MuJoCo compiled them, not a second copy."""
     import mujoco
 
-    from dwmr.prototype.model import compile_model
+    from dwmr.prototype.physics import compiled
 
     config = config or {}
-    m = compile_model(_model_params(config))
+    m = compiled(_model_params(config), _scene_faults(config))  # read only: no copy needed
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, 0) if m.nkey else mujoco.mj_resetData(m, d)
     mujoco.mj_kinematics(m, d)
