@@ -12,7 +12,9 @@ ratios of adjacent pairs is printed beside it, as a check less sensitive to one 
 
 Then the whole paper run (71 s simulated on MuJoCo) is timed, best of `--paper-repeats`,
 with the time to write its `run.rrd` beside it: the cost of recording, against issue 4's targets
-(at least 40 times real time; recording well under 10 % on top).
+(at least 40 times real time; recording well under 10 % on top). Then the same run streamed live
+(`--connect`) to a local `rerun --serve-grpc` the benchmark starts, in alternating pairs with
+the run alone: what streaming adds to the run's wall time (target at most 10 %).
 
 Last, the trackers of issue 16 are timed on MuJoCo at T = 0.1 s on the figure-eight (30 s
 simulated), best of `--paper-repeats`: each controller's own cost per sample (its `act`), and
@@ -103,6 +105,67 @@ def recording_cost(repeats: int = 5) -> dict:
     simulated = log.samples * log.T
     return {"simulated_s": simulated, "simulate_s": min(sim), "rrd_s": min(rec),
             "realtime": simulated / min(sim), "rrd_share": min(rec) / min(sim)}
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def streaming_cost(repeats: int = 5) -> dict:
+    """The paper run's wall time streamed live (dwmr.recording.LiveStream: batches during the run,
+    the rest, the config, the flush) to a local `rerun --serve-grpc` this benchmark starts, against
+    the same run without, in alternating pairs: best of each and the median of the pairs' ratios.
+    None when no rerun server could be started."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from dwmr.metrics import compute_metrics
+    from dwmr.recording import LiveStream, _listening
+    from dwmr.spec import RunSpec, simulate
+
+    port = _free_port()
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    server = subprocess.Popen([sys.executable, "-m", "rerun_cli", "--serve-grpc", "--port", str(port), "--bind",
+                               "127.0.0.1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)
+    try:
+        deadline = time.perf_counter() + 30.0
+        while not _listening(url, timeout=0.5):
+            if server.poll() is not None or time.perf_counter() > deadline:
+                return None
+            time.sleep(0.1)
+        plain, live, batches = [], [], []
+        for i in range(repeats + 1):  # the first pair warms up and is not counted
+            t = time.perf_counter()
+            simulate(RunSpec())
+            t_plain = time.perf_counter() - t
+            t = time.perf_counter()
+            stream = LiveStream.open(connect=url)
+            try:
+                log = simulate(RunSpec(), observe=stream)
+                stream.catch_up(log)
+                t_live = time.perf_counter() - t
+                metrics = compute_metrics(log)  # a run computes them anyway (for metrics.json): not counted
+                t = time.perf_counter()
+                stream.finish(log, metrics)
+            finally:
+                stream.close()
+            t_live += time.perf_counter() - t
+            if i:
+                plain.append(t_plain)
+                live.append(t_live)
+                batches.append(len(stream.recorder._parts))
+    finally:
+        os.killpg(server.pid, signal.SIGTERM)
+        server.wait(timeout=10)
+    return {"plain_s": min(plain), "live_s": min(live), "share": min(live) / min(plain) - 1.0,
+            "pair_share": float(np.median(np.divide(live, plain))) - 1.0, "batches": int(np.median(batches))}
 
 
 class _TimedController:
@@ -197,6 +260,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"paper run        {c['simulate_s']:10.3f} s        ({c['simulated_s']:.1f} s simulated: "
           f"{c['realtime']:.0f} x real time; target >= 40)")
     print(f"writing run.rrd  {c['rrd_s']:10.3f} s        (+{100 * c['rrd_share']:.1f} % of the run; target < 10 %)")
+    live = streaming_cost(args.paper_repeats)
+    if live is None:
+        print("streaming live     not measured: no `rerun --serve-grpc` server could be started here")
+    else:
+        print(f"streaming live   {live['live_s']:10.3f} s        (+{100 * live['share']:.1f} % of the run "
+              f"{live['plain_s']:.3f} s, median of pairs +{100 * live['pair_share']:.1f} %; {live['batches']} batches "
+              f"to a local rerun --serve-grpc; target <= 10 %)")
     from dwmr.baselines import TRACKERS
 
     print("trackers: figure-eight on MuJoCo at T = 0.1 s (302 samples), per sample in the controller and the "

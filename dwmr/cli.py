@@ -87,6 +87,15 @@ def parser(help_wanted: bool = True) -> argparse.ArgumentParser:
                         "when this run is complete (default: a new folder "
                         "runs/PATH-PLANT-CONTROLLER-T<T>-<hash>-<date-time>)")
     r.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
+    live = r.add_argument_group("watching live (README: Watching a run live)")
+    live.add_argument("--spawn", action="store_true",
+                      help="start a native Rerun viewer and stream the run to it while it runs (needs a display)")
+    live.add_argument("--connect", nargs="?", const="", default=None,
+                      metavar="URL",
+                      help="stream the run while it runs to a running viewer or `rerun --serve-grpc` / "
+                           "`rerun --web-viewer` server: a URL rerun+http://HOST:PORT/proxy or a port "
+                           "(without one, rerun's default rerun+http://127.0.0.1:9876/proxy); give the path "
+                           "before it, or write --connect=URL")
     r.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
     r.add_argument("--figure-format", default="png", metavar="FORMATS",
                    help="the figures' formats, comma-separated from png, pdf, svg (default: png)")
@@ -217,8 +226,12 @@ def _main(argv: list[str] | None) -> int:
 
         formats = parse_formats(args.figure_format)
         spec = spec_from_arguments(args)
+        if args.connect is not None:
+            from dwmr.recording import grpc_url
+
+            grpc_url(args.connect)  # a malformed URL is refused before the run
         metrics = execute(spec, args.out, rrd=not args.no_rrd, figures=False if args.no_figures else formats,
-                          progress=sys.stderr.isatty())
+                          progress=sys.stderr.isatty(), spawn=args.spawn, connect=args.connect)
     except ValueError as exc:
         print(f"dwmr: error: {exc}", file=sys.stderr)
         return 2

@@ -16,7 +16,7 @@ import numpy as np
 from dwmr.controller import Action, ControlFailure, Controller
 from dwmr.plant import Hold, Plant, PlantFailure
 from dwmr.references import Reference
-from dwmr.runlog import Event, RunLog
+from dwmr.runlog import Event, GrowingLog, RunLog
 
 POSE = ("x1", "x2", "theta0")
 REFERENCE = ("x1_d", "x2_d", "theta0_d")
@@ -31,12 +31,14 @@ def run(
     reference: Reference,
     init_error: tuple[float, float, float] = (0.0, 0.0, 0.0),
     config: dict | None = None,
-    progress: Callable[[int], None] | None = None,
+    observe: Callable[[GrowingLog], None] | None = None,
 ) -> RunLog:
     """Run the closed loop over the reference's samples 0 .. reference.last; return the log.
 
     The log's config is namespaced: `controller`, `plant` (their describe()), `reference` (path
     name, T, geometry), `init_error`, plus what the caller passes in `config` (RunSpec: `spec`).
+    `observe(log)` is called after each sample with the log growing (a progress bar, the live
+    Rerun stream): it reads, never writes.
     """
     if not np.isclose(plant.T, reference.T, rtol=1e-12, atol=0):
         raise ValueError(f"plant period T = {plant.T} s differs from the reference's {reference.T} s")
@@ -47,13 +49,21 @@ def run(
     declared = set(columns)
     name = getattr(controller, "name", type(controller).__name__)
     T = reference.T
-    rows: list[dict] = []
-    traces: list[np.ndarray] = []
-    events: list[Event] = []
-    failure = None
+
+    def describe() -> dict:
+        return {**(config or {}),
+                "controller": {"controller": name, **controller.describe(), "columns": list(columns)},
+                "plant": plant.describe(),
+                "reference": {"path": reference.name, "T": T, "samples": reference.last + 1,
+                              "geometry": reference.geometry},
+                "init_error": error.tolist()}
+
     wall = time.perf_counter()
     measured, true = plant.reset(reference.poses[0] + error)
     controller.reset(reference, measured)
+    # a run that fails in its first sample still has every generic and declared column
+    log = GrowingLog(config=describe(), T=T, columns=(*GENERIC_COLUMNS[:5], *columns, *GENERIC_COLUMNS[5:]),
+                     controller_columns=columns, trace_columns=plant.trace_columns, reference=reference)
     try:
         for k in range(reference.last + 1):
             action = controller.act(k, measured)
@@ -64,38 +74,19 @@ def run(
             if k == 0 and declared & set(hold.extras):
                 raise ValueError(f"controller {name} declares plant column(s) "
                                  f"{sorted(declared & set(hold.extras))}")
-            rows.append(row)
-            _note_events(events, rows, T)
-            if hold.trace is not None:
-                traces.append(hold.trace)
+            log.rows.append(row)
+            log.traces.append(hold.trace)
+            _note_events(log.events, log.rows, T)
             measured, true = hold.measured, hold.true
-            if progress is not None:
-                progress(k)
+            if observe is not None:
+                observe(log)
     except (ControlFailure, PlantFailure) as exc:  # both name the sample: "sample k: why"
-        failure = str(exc) if isinstance(exc, ControlFailure) else f"sample {len(rows)}: {exc}"
-        events.append(Event(k=len(rows), t=len(rows) * T, kind="failure", message=failure))
-    wall = time.perf_counter() - wall
-
-    # a run that failed in its first sample still has every generic and declared column
-    names = list(rows[0]) if rows else [*GENERIC_COLUMNS[:5], *columns, *GENERIC_COLUMNS[5:]]
-    signals = {col: np.array([r[col] for r in rows]) for col in names}
-    return RunLog(
-        config={**(config or {}),
-                "controller": {"controller": name, **controller.describe(), "columns": list(columns)},
-                "plant": plant.describe(),
-                "reference": {"path": reference.name, "T": T, "samples": reference.last + 1,
-                              "geometry": reference.geometry},
-                "init_error": error.tolist()},
-        signals=signals,
-        T=T,
-        controller_columns=columns,
-        trace=np.concatenate(traces) if traces else None,
-        trace_columns=plant.trace_columns,
-        events=events,
-        reference=reference,
-        failure=failure,
-        wall_s=wall,
-    )
+        n = log.samples
+        log.failure = str(exc) if isinstance(exc, ControlFailure) else f"sample {n}: {exc}"
+        log.events.append(Event(k=n, t=n * T, kind="failure", message=log.failure))
+    log.wall_s = time.perf_counter() - wall
+    log.config = describe()  # as the parts describe themselves at the end
+    return log.log()
 
 
 def controller_columns(controller: Controller) -> tuple[str, ...]:

@@ -45,6 +45,10 @@ Entity paths (stable: tests and users rely on them)
 from __future__ import annotations
 
 import json
+import socket
+import sys
+import time
+import urllib.parse
 import uuid
 from pathlib import Path
 
@@ -53,7 +57,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from dwmr import robot_geometry as geo
-from dwmr.runlog import RunLog
+from dwmr.runlog import GrowingLog, RunLog
 
 APP_ID = "dwmr"
 
@@ -85,6 +89,8 @@ EVENT_LEVELS = {"commutation": "INFO", "saturation": "WARN", "failure": "ERROR"}
 REFERENCE_COLOR = 0x404040FF
 TRUE_COLOR = 0x1F77B4FF
 ODOMETRY_COLOR = 0xFF7F0EFF
+SNAPSHOT_COLOR = 0x404040A0
+SLIP_COLOR = 0xE6C84C80
 MAX_PATH_POINTS = 5000
 ROBOT_RATE_HZ = 100.0  # the robot's pose is shown at most this often: smooth to the eye, cheap to write
 
@@ -212,20 +218,32 @@ def config_markdown(log: RunLog, metrics: dict) -> str:
     return "\n".join(parts)
 
 
-def _floor_view_eye(log: RunLog) -> rrb.archetypes.EyeControls3D:
-    """An eye straight above the middle of the paths, x1 right and x2 up on screen."""
+def _extent(log: RunLog) -> tuple[np.ndarray, np.ndarray]:
+    """x1, x2 of every path the run has so far, and of the whole reference when it is known (a
+    live stream's first batch already frames the whole run)."""
     s = log.signals
-    xs = np.concatenate([np.asarray(s[c], dtype=float) for c in ("x1_d", "x1", "x1_true") if c in s])
-    ys = np.concatenate([np.asarray(s[c], dtype=float) for c in ("x2_d", "x2", "x2_true") if c in s])
-    finite = np.isfinite(xs) & np.isfinite(ys)
-    if finite.any():
-        xs, ys = xs[finite], ys[finite]
-        cx, cy = 0.5 * (xs.min() + xs.max()), 0.5 * (ys.min() + ys.max())
-        span = max(xs.max() - xs.min(), ys.max() - ys.min(), 1.0)
+    xs = [np.asarray(s[c], dtype=float) for c in ("x1_d", "x1", "x1_true") if c in s]
+    ys = [np.asarray(s[c], dtype=float) for c in ("x2_d", "x2", "x2_true") if c in s]
+    if log.reference is not None:
+        xs.append(np.asarray(log.reference.poses[:, 0], dtype=float))
+        ys.append(np.asarray(log.reference.poses[:, 1], dtype=float))
+    xs, ys = np.concatenate(xs), np.concatenate(ys)
+    ok = np.isfinite(xs) & np.isfinite(ys)
+    return xs[ok], ys[ok]
+
+
+def _floor_view_eye(log: RunLog) -> rrb.archetypes.EyeControls3D:
+    """An eye straight above the middle of the paths (and the legend right of them), x1 right and
+    x2 up on screen."""
+    xs, ys = _extent(log)
+    if len(xs):
+        lo, hi = _legend_box(xs, ys)
+        cx, cy = 0.5 * (xs.min() + hi[0]), 0.5 * (ys.min() + ys.max())
+        span = max(hi[0] - xs.min(), ys.max() - ys.min(), 1.0)
     else:
         cx, cy, span = 0.0, 0.0, 1.0
     return rrb.archetypes.EyeControls3D(
-        position=[cx, cy, 1.6 * span + 1.0],
+        position=[cx, cy, 1.4 * span + 1.0],
         look_target=[cx, cy, 0.0],
         eye_up=[0.0, 1.0, 0.0],
     )
@@ -249,25 +267,37 @@ def _robot_view_eye(log: RunLog) -> rrb.archetypes.EyeControls3D:
 
 def _whole_run(log: RunLog) -> rrb.archetypes.TimeAxis:
     """The time axis of every plot spans the whole run, as in the paper's figures (the viewer's
-    default is a window around the time cursor)."""
-    end = float(log.signals["t"][-1]) + log.T if log.samples else 1.0
+    default is a window around the time cursor): the reference's samples when it is known (a
+    live stream's first batch), else those logged."""
+    if log.reference is not None:
+        end = (log.reference.last + 1) * log.T
+    else:
+        end = float(log.signals["t"][-1]) + log.T if log.samples else 1.0
     return rrb.archetypes.TimeAxis(view_range=rr.TimeRange(start=rr.TimeRangeBoundary.absolute(seconds=0.0),
                                                            end=rr.TimeRangeBoundary.absolute(seconds=end)))
 
 
 def build_blueprint(log: RunLog) -> rrb.Blueprint:
-    """The default layout, after Section 5.2: Fig. 5 floor plan, Fig. 6 commutation, Figs. 7-9."""
+    """The default layout, after Section 5.2: Fig. 5 floor plan, Fig. 6 commutation, Figs. 7-9.
+
+    `log` may be a live stream's first batch: the layout needs only the columns, the reference
+    and the configuration, which it already has.
+    """
     have = set(log.signals)
     axis = _whole_run(log)
 
-    def _series(name: str, entities: list[str]) -> rrb.TimeSeriesView:
-        return rrb.TimeSeriesView(name=name, origin="/", contents=entities, axis_x=axis)
+    def _series(name: str, entities: list[str], legend: bool = True) -> rrb.TimeSeriesView:
+        # a single series needs no legend (the title names it); where two share a plot the
+        # legend sits in the top-left corner, where the errors and inputs of a run from rest are
+        # near zero
+        return rrb.TimeSeriesView(name=name, origin="/", contents=entities, axis_x=axis,
+                                  plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop, visible=legend))
 
     def sig(*names: str) -> list[str]:
         return [f"/signals/{n}" for n in names]
 
     floor = rrb.Spatial3DView(
-        name="Fig. 5 path on the floor (x1 right, x2 up)",
+        name="Fig. 5 path on the floor (x1 right, x2 up; grid 0.5 m)",
         origin="/floor",
         eye_controls=_floor_view_eye(log),
         line_grid=rrb.archetypes.LineGrid3D(visible=True, spacing=0.5),
@@ -291,8 +321,8 @@ def build_blueprint(log: RunLog) -> rrb.Blueprint:
 
     if {"w1", "w2"} <= paper:
         fig7 = rrb.Horizontal(
-            _series("Fig. 7 w1 [m/s]", sig("w1")),
-            _series("Fig. 7 w2 [rad/s]", sig("w2")),
+            _series("Fig. 7 w1 [m/s]", sig("w1"), legend=False),
+            _series("Fig. 7 w2 [rad/s]", sig("w2"), legend=False),
             name="Fig. 7 inputs",
         )
     else:
@@ -305,15 +335,17 @@ def build_blueprint(log: RunLog) -> rrb.Blueprint:
         fig8: rrb.View | rrb.Container = _series("Fig. 8 motor voltages V_R, V_L [V]", sig("v_r", "v_l"))
     else:
         fig8 = _series("Fig. 8 voltages: not on the kinematic plant; held u1, measured u1 [m/s]", sig("u1", "u1_meas"))
+    # e1 and e2 in plots of their own: a legend over one plot of both covered the trace
     fig9 = rrb.Horizontal(
-        _series("Fig. 9 e1, e2 [m]", sig("e1", "e2")),
-        _series("Fig. 9 e3 [rad]", sig("e3")),
+        _series("Fig. 9 e1 = x1 - x1d [m] (odometry)", sig("e1"), legend=False),
+        _series("Fig. 9 e2 = x2 - x2d [m] (odometry)", sig("e2"), legend=False),
+        _series("Fig. 9 e3 [rad] (odometry)", sig("e3"), legend=False),
         name="Fig. 9 errors",
     )
     own = [c for c in log.numeric_columns() if c not in ("w1", "w2", "dist")]
     extra: list[rrb.View] = []
     if "dist" in paper:
-        extra.append(_series("distance of xi2 + w2 to S-bar [rad/s]", sig("dist")))
+        extra.append(_series("distance of xi2 + w2 to S-bar [rad/s]", sig("dist"), legend=False))
     if {"w1", "w2"} <= paper:
         extra.append(rrb.Tabs(
             _series("u1 held / measured [m/s]", sig("u1", "u1_meas")),
@@ -329,88 +361,109 @@ def build_blueprint(log: RunLog) -> rrb.Blueprint:
     )
 
 
-def _log_floor(rec: rr.RecordingStream, log: RunLog) -> None:
+def _legend_box(xs: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The floor plan's legend area: right of the paths, as tall as they are (at least 1 m)."""
+    width = 1.6
+    x0 = xs.max() + 0.4
+    top = ys.max()
+    return np.array([x0, top - max(ys.max() - ys.min(), 1.0)]), np.array([x0 + width, top])
+
+
+def _legend_entries(log: RunLog) -> list[tuple[str, int]]:
+    entries = [("reference path (x1_d, x2_d)", REFERENCE_COLOR),
+               ("true path (" + ("1 kHz trace" if log.trace is not None else "samples") + ")", TRUE_COLOR),
+               ("odometry: the pose the controller used", ODOMETRY_COLOR),
+               ("robot outline every 7 s", SNAPSHOT_COLOR)]
+    if geo.slip_patch(log) is not None:
+        entries.append(("slip patch", SLIP_COLOR))
+    return entries
+
+
+def _log_legend(rec: rr.RecordingStream, log: RunLog) -> None:
+    """The floor plan's key, scale and axes, drawn on the floor (a 3D view has no legend): a
+    coloured stroke per path with its name, a 1 m scale bar, and the x1, x2 axes at the origin."""
+    xs, ys = _extent(log)
+    if not len(xs):
+        return
+    lo, hi = _legend_box(xs, ys)
+    step = 0.18
+    strokes, colors, labels = [], [], []
+    for i, (label, color) in enumerate(_legend_entries(log)):
+        y = hi[1] - i * step
+        strokes.append([[lo[0], y, 0.01], [lo[0] + 0.25, y, 0.01]])
+        colors.append(color)
+        labels.append(label)
+    colors = np.array(colors, dtype=np.uint32)
+    rec.log("floor/legend", rr.LineStrips3D(strokes, colors=colors, radii=0.012),
+            rr.Points3D([[lo[0] + 0.3, s[0][1], 0.01] for s in strokes], radii=0.001, colors=colors,
+                        labels=labels, show_labels=True), static=True)
+    y = hi[1] - (len(strokes) + 0.5) * step
+    rec.log("floor/scale", rr.LineStrips3D([[[lo[0], y, 0.01], [lo[0] + 1.0, y, 0.01]],
+                                            [[lo[0], y - 0.04, 0.01], [lo[0], y + 0.04, 0.01]],
+                                            [[lo[0] + 1.0, y - 0.04, 0.01], [lo[0] + 1.0, y + 0.04, 0.01]]],
+                                           colors=0x000000FF, radii=0.006),
+            rr.Points3D([[lo[0] + 0.5, y - 0.08, 0.01]], radii=0.001, colors=0x000000FF, labels="1 m",
+                        show_labels=True), static=True)
+    rec.log("floor/axes", rr.Arrows3D(origins=[[0, 0, 0.012], [0, 0, 0.012]], vectors=[[0.5, 0, 0], [0, 0.5, 0]],
+                                      colors=np.array([0xC03030FF, 0x30A030FF], dtype=np.uint32), radii=0.008,
+                                      labels=["x1 [m]", "x2 [m]"], show_labels=True), static=True)
+
+
+def _log_paths(rec: rr.RecordingStream, log: RunLog, drawn: dict) -> None:
+    """The paths of the run so far (static: a live stream re-sends them with each batch). `drawn`
+    holds what was sent before: what has not changed since (the reference when it is known in
+    full, the snapshots between two of them, the floor tile) is not sent again."""
     # no text labels on the paths or wheels: on the floor plan they pile up on one another; the
-    # entity names say what each line is
+    # legend beside the paths says which is which
     s = log.signals
-    rec.log("floor", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    rec.log(
-        "floor/reference",
-        rr.LineStrips3D([_path3d(s["x1_d"], s["x2_d"])], colors=REFERENCE_COLOR, radii=0.01),
-        static=True,
-    )
-    t_true, x_true, y_true, th_true = geo.true_motion(log)
+    if "reference" not in drawn:
+        ref = log.reference.poses if log.reference is not None else np.column_stack([s["x1_d"], s["x2_d"]])
+        rec.log("floor/reference", rr.LineStrips3D([_path3d(ref[:, 0], ref[:, 1])], colors=REFERENCE_COLOR,
+                                                   radii=0.01), static=True)
+        if log.reference is not None:
+            drawn["reference"] = True
+    t_true, x_true, y_true, _ = geo.true_motion(log)
     idx = _decimate(len(t_true))
-    rec.log(
-        "floor/true",
-        rr.LineStrips3D([_path3d(x_true[idx], y_true[idx], 0.002)], colors=TRUE_COLOR, radii=0.01),
-        static=True,
-    )
-    rec.log(
-        "floor/odometry",
-        rr.LineStrips3D([_path3d(s["x1"], s["x2"], 0.004)], colors=ODOMETRY_COLOR, radii=0.008),
-        static=True,
-    )
-    robot = geo.of_run(log.config)  # as simulated: the run's wheel radii and separation
-    snaps = [
-        _path3d(p[:, 0], p[:, 1], 0.006)
-        for _, x, y, th in geo.snapshot_poses(log)
-        for p in robot.outline_at(x, y, th)
-    ]
-    if snaps:
-        rec.log("floor/snapshots", rr.LineStrips3D(snaps, colors=0x404040A0, radii=0.004), static=True)
+    rec.log("floor/true", rr.LineStrips3D([_path3d(x_true[idx], y_true[idx], 0.002)], colors=TRUE_COLOR, radii=0.01),
+            static=True)
+    rec.log("floor/odometry", rr.LineStrips3D([_path3d(s["x1"], s["x2"], 0.004)], colors=ODOMETRY_COLOR, radii=0.008),
+            static=True)
+    poses = geo.snapshot_poses(log)
+    if len(poses) and len(poses) != drawn.get("snapshots"):
+        robot = geo.of_run(log.config)  # as simulated: the run's wheel radii and separation
+        snaps = [_path3d(p[:, 0], p[:, 1], 0.006) for _, x, y, th in poses for p in robot.outline_at(x, y, th)]
+        rec.log("floor/snapshots", rr.LineStrips3D(snaps, colors=SNAPSHOT_COLOR, radii=0.004), static=True)
+        drawn["snapshots"] = len(poses)
     # the floor: a tile under the paths with a margin (MuJoCo's floor plane is infinite)
-    xs = np.concatenate([np.asarray(s["x1_d"], dtype=float), x_true])
-    ys = np.concatenate([np.asarray(s["x2_d"], dtype=float), y_true])
-    ok = np.isfinite(xs) & np.isfinite(ys)
-    if ok.any():
-        lo, hi = np.array([xs[ok].min(), ys[ok].min()]) - 1.0, np.array([xs[ok].max(), ys[ok].max()]) + 1.0
-        rec.log("floor/ground", rr.Boxes3D(centers=[[*(0.5 * (lo + hi)), -0.0015]],
-                                          half_sizes=[[*(0.5 * (hi - lo)), 0.001]], colors=0xDCD7CCFF,
-                                          fill_mode="solid"), static=True)
+    xs, ys = _extent(log)
+    if len(xs):
+        lo, hi = np.array([xs.min(), ys.min()]) - 1.0, np.array([xs.max(), ys.max()]) + 1.0
+        if drawn.get("ground") != (*lo, *hi):
+            rec.log("floor/ground", rr.Boxes3D(centers=[[*(0.5 * (lo + hi)), -0.0015]],
+                                              half_sizes=[[*(0.5 * (hi - lo)), 0.001]], colors=0xDCD7CCFF,
+                                              fill_mode="solid"), static=True)
+            drawn["ground"] = (*lo, *hi)
+
+
+def _log_scene(rec: rr.RecordingStream, log: RunLog, bodies: tuple[geo.Body, ...]) -> None:
+    """What does not change during a run: the view coordinates, the slip patch, the robot's bodies
+    and geoms (the compiled MuJoCo model's), the reference marker's style."""
+    rec.log("floor", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     patch = geo.slip_patch(log)
     if patch is not None:
         x, y, hx, hy, mu = patch
         rec.log("floor/slip_patch", rr.Boxes3D(centers=[[x, y, 0.0]], half_sizes=[[hx, hy, 0.0005]],
-                                              colors=0xE6C84C80, labels=f"slip patch, friction {mu:g}"),
+                                              colors=SLIP_COLOR, labels=f"slip patch, friction {mu:g}"),
                 static=True)
-
-    # The robot in 3D: its bodies as the compiled MuJoCo model has them, under a moving frame
-    # (the chassis body frame: the axle centre at its rest height).
-    every = 1
-    if len(t_true) > 1:
-        every = max(1, int(round(1.0 / (ROBOT_RATE_HZ * float(np.median(np.diff(t_true)))))))
-        t_true, x_true, y_true, th_true = (a[::every] for a in (t_true, x_true, y_true, th_true))
-    # Sample index of each true-motion row: the sample interval it lies in.
-    k = np.asarray(s["k"], dtype=np.int64)
-    t_samples = np.asarray(s["t"], dtype=float)
-    pos = np.clip(np.searchsorted(t_samples, t_true + 1e-12, side="right") - 1, 0, max(len(k) - 1, 0))
-    k_rows = k[pos] if len(k) else np.zeros(len(t_true), dtype=np.int64)
-    height, bodies = geo.model_bodies(log.config)
-    rec.send_columns(
-        "floor/robot",
-        indexes=_time_columns(t_true, k_rows),
-        columns=rr.Transform3D.columns(
-            translation=_path3d(x_true, y_true, height), quaternion=_yaw_quaternions(th_true)
-        ),
-    )
-    traced = log.trace is not None and len(log.trace) > 0
     for body in bodies:
         entity = f"floor/robot/{body.name}"
-        if body.angle is not None and traced and body.angle in log.trace_columns:
-            phi = np.asarray(log.trace[::every, log.trace_columns.index(body.angle)], dtype=float)
-            quats = _mul_wxyz(body.quat, _axis_angle_wxyz(body.axis, phi))
-            rec.send_columns(entity, indexes=_time_columns(t_true, k_rows),
-                             columns=rr.Transform3D.columns(translation=np.tile(body.pos, (len(phi), 1)),
-                                                            quaternion=_xyzw(quats)))
-        else:
+        if body.angle is None or body.angle not in log.trace_columns:
             rec.log(entity, rr.Transform3D(translation=body.pos, quaternion=_xyzw(np.array([body.quat]))[0]),
                     static=True)
         for shape in body.shapes:
             rec.log(f"{entity}/{shape.name}", rr.Transform3D(translation=shape.pos,
                                                              quaternion=_xyzw(np.array([shape.quat]))[0]),
-                    static=True)
-            rec.log(f"{entity}/{shape.name}", _shape_archetype(shape), static=True)
+                    _shape_archetype(shape), static=True)
         if body.angle is not None:
             # a spoke on the wheel's outer face shows it turning (a plain cylinder looks still)
             radius = max((sh.size[0] for sh in body.shapes if sh.kind == "cylinder"), default=0.0)
@@ -419,12 +472,33 @@ def _log_floor(rec: rr.RecordingStream, log: RunLog) -> None:
             y = side * (half + 0.002)
             rec.log(f"{entity}/spoke", rr.LineStrips3D([[[0.0, y, 0.0], [radius, y, 0.0]]], colors=0xE0E0E0FF,
                                                        radii=0.006), static=True)
-    rec.send_columns(
-        "floor/reference_pose",
-        indexes=_time_columns(s["t"], k),
-        columns=rr.Points3D.columns(positions=_path3d(s["x1_d"], s["x2_d"], 0.008)),
-    )
     rec.log("floor/reference_pose", rr.Points3D.from_fields(colors=REFERENCE_COLOR, radii=0.03), static=True)
+
+
+def _log_motion(rec: rr.RecordingStream, batch: RunLog, bodies: tuple[geo.Body, ...], height: float,
+                phase: int, every: int) -> tuple[int, np.ndarray]:
+    """The robot's pose over the batch's true motion (the chassis frame, the axle centre at its
+    rest height) and its wheels' hinge angles, every `every`-th row of the run's true motion
+    counting from `phase` in this batch; returns the next batch's phase and the rows sent
+    (t, x1, x2, theta0)."""
+    t_true, x_true, y_true, th_true = geo.true_motion(batch)
+    rows = np.arange(phase, len(t_true), every)
+    if not len(rows):
+        return phase - len(t_true), np.zeros((0, 4))
+    # the sample of each row: the sample interval it lies in
+    k = np.asarray(batch.signals["k"], dtype=np.int64)
+    t_samples = np.asarray(batch.signals["t"], dtype=float)
+    pos = np.clip(np.searchsorted(t_samples, t_true[rows] + 1e-12, side="right") - 1, 0, max(len(k) - 1, 0))
+    indexes = _time_columns(t_true[rows], k[pos])
+    rec.send_columns("floor/robot", indexes=indexes, columns=rr.Transform3D.columns(
+        translation=_path3d(x_true[rows], y_true[rows], height), quaternion=_yaw_quaternions(th_true[rows])))
+    for body in bodies:
+        if body.angle is not None and batch.trace is not None and body.angle in batch.trace_columns:
+            phi = np.asarray(batch.trace[rows, batch.trace_columns.index(body.angle)], dtype=float)
+            rec.send_columns(f"floor/robot/{body.name}", indexes=indexes, columns=rr.Transform3D.columns(
+                translation=np.tile(body.pos, (len(phi), 1)),
+                quaternion=_xyzw(_mul_wxyz(body.quat, _axis_angle_wxyz(body.axis, phi)))))
+    return int(rows[-1] + every - len(t_true)), np.column_stack([t_true[rows], x_true[rows], y_true[rows], th_true[rows]])
 
 
 def signal_styles(log: RunLog) -> list[tuple[str, str, int]]:
@@ -436,37 +510,38 @@ def signal_styles(log: RunLog) -> list[tuple[str, str, int]]:
     return generic + own
 
 
-def _log_signals(rec: rr.RecordingStream, log: RunLog) -> None:
-    s = log.signals
-    times = _time_columns(s["t"], s["k"])
+def _log_styles(rec: rr.RecordingStream, log: RunLog) -> None:
     for col, name, color in signal_styles(log):
-        entity = f"signals/{col}"
-        rec.log(entity, rr.SeriesLines(names=name, colors=color), static=True)
-        rec.send_columns(entity, indexes=times, columns=rr.Scalars.columns(scalars=np.asarray(s[col], dtype=float)))
+        rec.log(f"signals/{col}", rr.SeriesLines(names=name, colors=color), static=True)
+    if "law" in log.controller_columns:
+        rec.log("law", rr.StateConfiguration(values=list(LAW_VALUES), labels=list(LAW_LABELS),
+                                             colors=list(LAW_COLORS)), static=True)
 
 
-def _log_law(rec: rr.RecordingStream, log: RunLog) -> None:
-    s = log.signals
-    if "law" not in log.controller_columns or log.samples == 0:
+def _log_samples(rec: rr.RecordingStream, batch: RunLog, last_law: str | None) -> str | None:
+    """The batch's samples: every scalar series, the reference marker, the law's changes (against
+    `last_law`, the previous batch's last law), its events. Returns the batch's last law."""
+    s = batch.signals
+    times = _time_columns(s["t"], s["k"])
+    for col, _, _ in signal_styles(batch):
+        rec.send_columns(f"signals/{col}", indexes=times,
+                         columns=rr.Scalars.columns(scalars=np.asarray(s[col], dtype=float)))
+    rec.send_columns("floor/reference_pose", indexes=times,
+                     columns=rr.Points3D.columns(positions=_path3d(s["x1_d"], s["x2_d"], 0.008)))
+    if "law" in batch.controller_columns:
+        law = np.asarray(s["law"]).astype(str)
+        change = np.flatnonzero(np.concatenate([[law[0] != last_law], law[1:] != law[:-1]]))
+        if len(change):
+            rec.send_columns("law", indexes=_time_columns(np.asarray(s["t"])[change], np.asarray(s["k"])[change]),
+                             columns=rr.StateChange.columns(state=law[change].tolist()))
+        last_law = str(law[-1])
+    return last_law
+
+
+def _log_events(rec: rr.RecordingStream, batch: RunLog) -> None:
+    if not batch.events:
         return
-    law = np.asarray(s["law"]).astype(str)
-    rec.log(
-        "law",
-        rr.StateConfiguration(values=list(LAW_VALUES), labels=list(LAW_LABELS), colors=list(LAW_COLORS)),
-        static=True,
-    )
-    change = np.flatnonzero(np.concatenate([[True], law[1:] != law[:-1]]))
-    rec.send_columns(
-        "law",
-        indexes=_time_columns(np.asarray(s["t"])[change], np.asarray(s["k"])[change]),
-        columns=rr.StateChange.columns(state=law[change].tolist()),
-    )
-
-
-def _log_events(rec: rr.RecordingStream, log: RunLog) -> None:
-    if not log.events:
-        return
-    evs = sorted(log.events, key=lambda e: (e.k, e.t))
+    evs = sorted(batch.events, key=lambda e: (e.k, e.t))
     rec.send_columns(
         "events",
         indexes=_time_columns(np.array([e.t for e in evs]), np.array([e.k for e in evs])),
@@ -475,6 +550,85 @@ def _log_events(rec: rr.RecordingStream, log: RunLog) -> None:
             level=[EVENT_LEVELS.get(e.kind, "INFO") for e in evs],
         ),
     )
+
+
+def _joined(parts: list[RunLog]) -> RunLog:
+    """The batches so far as one RunLog (what the static paths are drawn from at the end)."""
+    full = [p for p in parts if p.samples]
+    if len(full) <= 1:
+        return full[0] if full else parts[-1]
+    last = parts[-1]
+    traces = [p.trace for p in full if p.trace is not None]
+    return RunLog(config=last.config, signals={c: np.concatenate([p.signals[c] for p in full]) for c in last.signals},
+                  T=last.T, controller_columns=last.controller_columns,
+                  trace=np.concatenate(traces) if traces else None, trace_columns=last.trace_columns,
+                  events=[e for p in parts for e in p.events], failure=last.failure, reference=last.reference)
+
+
+PATH_COLUMNS = ("t", "x1", "x2", "x1_d", "x2_d", "x1_true", "x2_true", "theta0_true")
+MOTION_COLUMNS = ("t", "x1", "x2", "theta0")
+
+
+def _sketch(parts: list[RunLog], motion: list[np.ndarray]) -> RunLog:
+    """The batches so far for the paths while a run goes on: the samples' pose columns and, as its
+    true motion, the robot's poses sent (at most ROBOT_RATE_HZ): cheap to join batch after batch."""
+    last = parts[-1]
+    full = [p for p in parts if p.samples] or [last]
+    return RunLog(config=last.config, T=last.T, reference=last.reference,
+                  signals={c: np.concatenate([p.signals[c] for p in full]) for c in PATH_COLUMNS if c in last.signals},
+                  trace=np.concatenate(motion) if motion else None, trace_columns=MOTION_COLUMNS)
+
+
+class Recorder:
+    """Logs one run to one rr.RecordingStream (a file, a spawned viewer, a gRPC server), batch by
+    batch: `send(batch)` with the run's next samples (a RunLog of them, in order), `finish(log,
+    metrics)` at the end. run.rrd is one batch of the whole run (write_rrd); the live stream
+    (LiveStream) sends the batches while the loop runs: the same entities, timelines and blueprint.
+
+    The first batch sends the blueprint (`activate`: make it the viewer's active layout, as a live
+    stream wants; else the default, as a file's) and what does not change; every batch sends its
+    samples in columns (rr.send_columns) and re-sends the paths so far: drawn through the robot's
+    poses sent while the run goes on, and as run.rrd has them (the true path from the whole
+    trace) with the `final` batch.
+    """
+
+    def __init__(self, rec: rr.RecordingStream, activate: bool = False) -> None:
+        self.rec, self.activate = rec, activate
+        self.sent = 0  # samples sent
+        self._parts: list[RunLog] = []
+        self._law: str | None = None
+        self._phase, self._every = 0, None
+        self._drawn: dict = {}
+        self._motion: list[np.ndarray] = []
+        self._height, self._bodies = 0.0, ()
+
+    def send(self, batch: RunLog, final: bool = False) -> None:
+        rec = self.rec
+        if not self._parts:
+            rec.send_blueprint(build_blueprint(batch), make_active=self.activate, make_default=True)
+            self._height, self._bodies = geo.model_bodies(batch.config)
+            _log_scene(rec, batch, self._bodies)
+            _log_styles(rec, batch)
+            _log_legend(rec, batch)
+        self._parts.append(batch)
+        if batch.samples:
+            if self._every is None:
+                t = geo.true_motion(batch)[0]
+                self._every = max(1, int(round(1.0 / (ROBOT_RATE_HZ * float(np.median(np.diff(t))))))) \
+                    if len(t) > 1 else 1
+            self._phase, motion = _log_motion(rec, batch, self._bodies, self._height, self._phase, self._every)
+            self._motion.append(motion)
+            self._law = _log_samples(rec, batch, self._law)
+        _log_events(rec, batch)
+        if final:
+            self._drawn.pop("snapshots", None)  # drawn again from the whole trace
+        _log_paths(rec, _joined(self._parts) if final else _sketch(self._parts, self._motion), self._drawn)
+        self.sent += batch.samples
+
+    def finish(self, log: RunLog, metrics: dict) -> None:
+        """The configuration, metrics and outcome of the whole run `log`."""
+        self.rec.log("config", rr.TextDocument(config_markdown(log, metrics), media_type=rr.MediaType.MARKDOWN),
+                     static=True)
 
 
 def write_rrd(path: Path, log: RunLog, metrics: dict | None = None) -> None:
@@ -490,10 +644,120 @@ def write_rrd(path: Path, log: RunLog, metrics: dict | None = None) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4())
     with rec:
-        rec.save(path, default_blueprint=build_blueprint(log))
-        rec.log("config", rr.TextDocument(config_markdown(log, metrics), media_type=rr.MediaType.MARKDOWN), static=True)
-        _log_floor(rec, log)
-        _log_signals(rec, log)
-        _log_law(rec, log)
-        _log_events(rec, log)
+        rec.save(path)
+        recorder = Recorder(rec)
+        recorder.send(log, final=True)
+        recorder.finish(log, metrics)
     rec.disconnect()
+
+
+DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"  # rerun's own default (a viewer's or `rerun --serve-grpc`'s)
+LIVE_INTERVAL_S = 0.1  # a live batch at most this often (wall clock): ten updates a second look live
+LIVE_BUDGET = 0.03  # ... and no more often than keeps the stream's own time under this share of the run's
+
+
+def grpc_url(text: str) -> str:
+    """A viewer's gRPC address: a URL rerun+http[s]://HOST:PORT/proxy or rerun://..., or a port
+    (on this machine, as `rerun --connect` takes it); empty: DEFAULT_URL. ValueError naming
+    --connect otherwise."""
+    text = str(text).strip() or DEFAULT_URL
+    if text.isdigit():
+        text = f"rerun+http://127.0.0.1:{text}/proxy"
+    url = urllib.parse.urlsplit(text)
+    try:
+        port = url.port
+    except ValueError:
+        port = None
+    if url.scheme not in ("rerun", "rerun+http", "rerun+https") or url.path != "/proxy" or not url.hostname \
+            or port is None or not 0 < port < 65536:
+        raise ValueError(f"--connect must be a port or a URL rerun+http://HOST:PORT/proxy (rerun:// or "
+                         f"rerun+https:// also), got {text!r}")
+    return text
+
+
+def _listening(url: str, timeout: float = 2.0) -> bool:
+    u = urllib.parse.urlsplit(url)
+    try:
+        with socket.create_connection((u.hostname, u.port), timeout=timeout):
+            return True
+    except OSError:
+        return False
+
+
+def _rerun_executable() -> str | None:
+    """The `rerun` beside this Python (its venv need not be on PATH), else PATH's."""
+    here = Path(sys.executable).parent / "rerun"
+    return str(here) if here.exists() else None
+
+
+class LiveStream:
+    """A run streamed to a viewer while it runs: the loop's observer (dwmr.loop.run's `observe`).
+
+    After each sample it looks at the growing log and sends the samples not yet sent as one batch
+    through a Recorder (the mechanism that writes run.rrd) when `interval_s` of wall time have
+    passed since the last batch and the stream's time so far is at most `budget` of the run's
+    (a batch costs a few milliseconds: on a fast run the batches are fewer, never the cost more); `catch_up(log)` sends the rest when the loop has ended, `finish(log, metrics)` the
+    run's configuration and metrics, `close()` flushes and disconnects. It reads the log and never steers the loop. `busy_s` is the wall
+    time it spent in the loop (the cost that `dwmr bench` measures).
+    """
+
+    def __init__(self, rec: rr.RecordingStream, interval_s: float = LIVE_INTERVAL_S,
+                 budget: float = LIVE_BUDGET) -> None:
+        self.rec, self.interval_s, self.budget = rec, interval_s, budget
+        self.recorder = Recorder(rec, activate=True)
+        self.busy_s = 0.0
+        self._growing: GrowingLog | None = None
+        self._start = self._last = None
+
+    @classmethod
+    def open(cls, spawn: bool = False, connect: str | None = None, interval_s: float = LIVE_INTERVAL_S,
+             budget: float = LIVE_BUDGET) -> LiveStream:
+        """Start a native viewer (`spawn`; it needs a display) or connect to the viewer or gRPC server
+        at `connect` (a URL or port, grpc_url). ValueError, before anything is sent, when the
+        viewer cannot open or nothing listens at the URL."""
+        from dwmr.spec import has_display
+
+        if spawn and connect is not None:
+            raise ValueError("--spawn and --connect: give one (--spawn starts a viewer, --connect uses a running one)")
+        rec = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4())
+        if spawn:
+            if not has_display():
+                raise ValueError("--spawn: no display here (DISPLAY and WAYLAND_DISPLAY are unset), so the native "
+                                 "viewer cannot open; start a web viewer with `rerun --web-viewer --bind 127.0.0.1` "
+                                 "and run with --connect instead (README: Watching a run live)")
+            rr.spawn(recording=rec, executable_path=_rerun_executable())
+        else:
+            url = grpc_url(connect or "")
+            if not _listening(url):
+                raise ValueError(f"--connect {url}: nothing listens there; start a viewer (`rerun`) or a server "
+                                 "(`rerun --serve-grpc`, or `rerun --web-viewer` for a browser) first")
+            rec.connect_grpc(url)
+        return cls(rec, interval_s, budget)
+
+    def __call__(self, log: GrowingLog) -> None:
+        self._growing = log
+        now = time.perf_counter()
+        if self._start is None:  # the first sample: the layout and the scene go out at once
+            self._start = now
+        elif now - self._last < self.interval_s or self.busy_s > self.budget * (now - self._start):
+            return
+        self.recorder.send(log.log(self.recorder.sent))
+        self._last = time.perf_counter()
+        self.busy_s += self._last - now
+
+    def catch_up(self, log: RunLog) -> None:
+        """Send the samples not yet sent: those of the growing log the loop ended with (`log`, its
+        final RunLog, when the loop never reached the observer)."""
+        rest = log if self._growing is None else self._growing.log(self.recorder.sent)
+        self.recorder.send(rest, final=True)
+
+    def finish(self, log: RunLog, metrics: dict) -> None:
+        """The run's configuration, metrics and outcome (as in run.rrd's `config`)."""
+        self.recorder.finish(log, metrics)
+
+    def close(self) -> None:
+        """Flush (bounded in time: a viewer that went away does not hold the run) and disconnect."""
+        try:
+            self.rec.flush(timeout_sec=10.0)
+        finally:
+            self.rec.disconnect()

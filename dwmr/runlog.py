@@ -1,8 +1,9 @@
 """What one closed-loop run leaves behind, in memory: the input of every writer and plot.
 
-The loop fills a RunLog; its metrics are computed from it once (dwmr.metrics), and then
-`signals.csv`, `metrics.json`, `run.rrd` and the figures are written from the two, so that
-recording observes the run and never steers it.
+The loop grows a `GrowingLog` sample by sample (an observer, such as the live Rerun stream, may
+read it after each sample) and ends with its RunLog; the metrics are computed from that once
+(dwmr.metrics), and then `signals.csv`, `metrics.json`, `run.rrd` and the figures are written
+from the two, so that recording observes the run and never steers it.
 """
 from __future__ import annotations
 
@@ -63,3 +64,45 @@ class RunLog:
     def numeric_columns(self) -> tuple[str, ...]:
         """The controller's declared columns that hold numbers (not the paper's `law`, say)."""
         return tuple(c for c in self.controller_columns if np.asarray(self.signals[c]).dtype.kind in "fiub")
+
+
+@dataclass
+class GrowingLog:
+    """A run in progress, as the loop grows it: one row (a dict of the sample's signals), one
+    trace (or None) per sample, and the events so far. `log(start)` is the RunLog of samples
+    start, start + 1, ... logged so far: the loop's result is `log()` at the end; an observer of
+    the loop reads batches of it (dwmr.recording). `columns`: the signals' names before any row.
+    """
+
+    config: dict
+    T: float
+    columns: tuple[str, ...]
+    controller_columns: tuple[str, ...] = ()
+    trace_columns: tuple[str, ...] = ()
+    reference: Reference | None = None
+    rows: list[dict] = field(default_factory=list)
+    traces: list[np.ndarray | None] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
+    failure: str | None = None
+    wall_s: float | None = None
+
+    @property
+    def samples(self) -> int:
+        return len(self.rows)
+
+    def log(self, start: int = 0) -> RunLog:
+        rows = self.rows[start:]
+        names = list(self.rows[0]) if self.rows else list(self.columns)
+        traces = [tr for tr in self.traces[start:] if tr is not None]
+        return RunLog(
+            config=self.config,
+            signals={col: np.array([r[col] for r in rows]) for col in names},
+            T=self.T,
+            controller_columns=self.controller_columns,
+            trace=np.concatenate(traces) if traces else None,
+            trace_columns=self.trace_columns,
+            events=[e for e in self.events if e.k >= start],
+            failure=self.failure,
+            wall_s=self.wall_s,
+            reference=self.reference,
+        )

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
@@ -20,7 +20,7 @@ from dwmr import rundir
 from dwmr.options import finite_number, plain
 from dwmr.paths.files import is_path_file
 from dwmr.registry import CONTROLLERS, PATHS, PLANTS, absolute, source_file
-from dwmr.runlog import RunLog
+from dwmr.runlog import GrowingLog, RunLog
 
 __all__ = ["CONTROLLERS", "PATHS", "PLANTS", "RunSpec", "build", "execute", "simulate", "summary"]
 
@@ -187,32 +187,58 @@ def build(spec: RunSpec):
     return controller, plant, reference
 
 
-def simulate(spec: RunSpec, progress: bool = False, parts: tuple | None = None) -> RunLog:
-    """Run `spec` in memory; `progress` shows a bar over its samples. `parts`: build(spec), if made."""
+def simulate(spec: RunSpec, progress: bool = False, parts: tuple | None = None,
+             observe: Callable[[GrowingLog], None] | None = None) -> RunLog:
+    """Run `spec` in memory; `progress` shows a bar over its samples. `parts`: build(spec), if made.
+    `observe`: called after each sample with the growing log (dwmr.recording.LiveStream)."""
     controller, plant, reference = parts or build(spec)
     sources = spec.user_sources()
     kwargs = dict(init_error=spec.init_error, config={"spec": spec.as_config(), **({"sources": sources} if sources else {})})
     if not progress:
-        return run(controller, plant, reference, **kwargs)
+        return run(controller, plant, reference, observe=observe, **kwargs)
     from tqdm import tqdm
 
     with tqdm(total=reference.last + 1, unit="sample", desc=f"{spec.path} on {spec.plant}", leave=False) as bar:
-        return run(controller, plant, reference, progress=lambda k: bar.update(1), **kwargs)
+        def both(log: GrowingLog) -> None:
+            bar.update(1)
+            if observe is not None:
+                observe(log)
+
+        return run(controller, plant, reference, observe=both, **kwargs)
 
 
 def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
-            figures: bool | tuple[str, ...] = True, progress: bool = False) -> dict:
+            figures: bool | tuple[str, ...] = True, progress: bool = False,
+            spawn: bool = False, connect: str | None = None) -> dict:
     """Run `spec` and write its run directory at `out` (default: a new folder under runs/, see
     rundir.default_out); returns the metrics as written, their `run_dir` the folder written.
 
+    `spawn` (start a native viewer) or `connect` (a viewer's or gRPC server's URL or port):
+    stream the run live while it runs (dwmr.recording.LiveStream), as well as writing run.rrd
+    unless `rrd` is False.
+
     Everything is checked before anything is created: `out` (rundir.check_out), then the spec's
-    parts (build); a second writer of the same `out` is refused before its run starts.
+    parts (build), then the viewer; a second writer of the same `out` is refused before its run
+    starts.
     """
     target = rundir.check_out(out) if out is not None else rundir.default_out(spec.as_config())
     parts = build(spec)
-    with rundir.claim(target, new=out is None) as claimed:
-        log = simulate(spec, progress=progress, parts=parts)
-        metrics = rundir.write_run_dir(claimed, log, rrd=rrd, figures=figures)
+    live = None
+    if spawn or connect is not None:
+        from dwmr.recording import LiveStream
+
+        live = LiveStream.open(spawn=spawn, connect=connect)
+    try:
+        with rundir.claim(target, new=out is None) as claimed:
+            log = simulate(spec, progress=progress, parts=parts, observe=live)
+            if live is not None:
+                live.catch_up(log)  # the viewer has the whole run before the files are written
+            metrics = rundir.write_run_dir(claimed, log, rrd=rrd, figures=figures)
+        if live is not None:  # the metrics as run.rrd shows them (written before its own write time was known)
+            live.finish(log, {k: v for k, v in metrics.items() if k != "rrd_write_s"})
+    finally:
+        if live is not None:
+            live.close()
     return rundir.Metrics(metrics, run_dir=claimed.out)
 
 
