@@ -1,8 +1,11 @@
-"""The Rerun recording of a finished run: `write_rrd(path, log)` writes `run.rrd`.
+"""The Rerun recording of a run: `write_rrd(path, log)` writes `run.rrd`; `LiveStream` streams the
+same recording to a viewer while the run goes on (`dwmr run --spawn / --connect`).
 
-Open it with `rerun run.rrd`: an embedded default blueprint lays it out like Section 5.2's
-figures. Everything is sent in columns (`rr.send_columns`), once, after the run: recording
-observes the run and never steers it.
+One mechanism logs both: a `Recorder` sends a run to any rr.RecordingStream batch by batch (the
+samples in columns, `rr.send_columns`); run.rrd is one batch of the whole run, written after it,
+and the live stream's batches are slices of the log the loop grows (its `observe` hook). Open
+the file with `rerun run.rrd`: an embedded default blueprint lays it out like Section 5.2's
+figures. Recording observes the run and never steers it.
 
 Timelines
     sim_time  duration, seconds of simulated time (the sample's `t`, or the trace row's time)
@@ -12,12 +15,18 @@ Entity paths (stable: tests and users rely on them)
     floor                   static ViewCoordinates RIGHT_HAND_Z_UP: the floor plan, x1 right, x2 up
     floor/reference         static LineStrips3D, the reference path (x1_d, x2_d) at the samples
     floor/true              static LineStrips3D, the true path (the trace when there is one,
-                            decimated to <= 5000 points, else x1_true, x2_true at the samples)
+                            decimated to <= 5000 points, else x1_true, x2_true at the samples;
+                            while a live stream goes on, through the robot's poses sent so far)
     floor/odometry          static LineStrips3D, the measured pose the controller used (x1, x2)
     floor/snapshots         static LineStrips3D, the robot's outline every 7 s (as in Fig. 5)
     floor/slip_patch        static Boxes3D, the low-friction patch of a run with that fault
     floor/reference_pose    Points3D over time, the reference position at each sample
     floor/ground            static Boxes3D, a floor tile under the paths (1 m margin)
+    floor/legend            static LineStrips3D + Points3D labels: the floor plan's key (a stroke
+                            in each path's colour and its name), right of the paths
+    floor/scale             static LineStrips3D + label: a 1 m scale bar under the key
+    floor/axes              static Arrows3D: x1 and x2, 0.5 m long, beside the paths' lower left
+                            (legend, scale and axes are on the floor plan, not in the 3D view)
     floor/robot             Transform3D over time, the chassis body frame (axle centre at its rest
                             height): the true pose (the trace, at most ROBOT_RATE_HZ, when present,
                             else the samples); under it the robot's bodies and geoms as the
@@ -90,6 +99,7 @@ REFERENCE_COLOR = 0x404040FF
 TRUE_COLOR = 0x1F77B4FF
 ODOMETRY_COLOR = 0xFF7F0EFF
 SNAPSHOT_COLOR = 0x404040A0
+FLOOR_PLAN_ONLY = ("legend", "scale", "axes")  # drawn on the floor plan, not in the robot's 3D view
 SLIP_COLOR = 0xE6C84C80
 MAX_PATH_POINTS = 5000
 ROBOT_RATE_HZ = 100.0  # the robot's pose is shown at most this often: smooth to the eye, cheap to write
@@ -233,17 +243,19 @@ def _extent(log: RunLog) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _floor_view_eye(log: RunLog) -> rrb.archetypes.EyeControls3D:
-    """An eye straight above the middle of the paths (and the legend right of them), x1 right and
-    x2 up on screen."""
-    xs, ys = _extent(log)
-    if len(xs):
-        lo, hi = _legend_box(xs, ys)
-        cx, cy = 0.5 * (xs.min() + hi[0]), 0.5 * (ys.min() + ys.max())
-        span = max(hi[0] - xs.min(), ys.max() - ys.min(), 1.0)
+    """An eye straight above the floor plan (the paths, their key right of them, the axes below),
+    x1 right and x2 up on screen, framing it in the default layout's floor view."""
+    box = _floor_layout(log)
+    if box is None:
+        cx, cy, height = 0.0, 0.0, 3.0
     else:
-        cx, cy, span = 0.0, 0.0, 1.0
+        (x_lo, y_lo), (x_hi, y_hi) = box["frame"]
+        cx, cy = 0.5 * (x_lo + x_hi), 0.5 * (y_lo + y_hi)
+        # the viewer's vertical field of view is about 55 degrees (1.04 height per distance); the
+        # default layout's floor view is about 1.3 times as wide as high
+        height = 1.1 * max(y_hi - y_lo, (x_hi - x_lo) / 1.3) / 1.04
     return rrb.archetypes.EyeControls3D(
-        position=[cx, cy, 1.4 * span + 1.0],
+        position=[cx, cy, height],
         look_target=[cx, cy, 0.0],
         eye_up=[0.0, 1.0, 0.0],
     )
@@ -305,6 +317,7 @@ def build_blueprint(log: RunLog) -> rrb.Blueprint:
     scene = rrb.Spatial3DView(
         name="The robot in 3D (MuJoCo model's bodies, true motion)",
         origin="/floor",
+        contents=["+ /floor/**", *(f"- /floor/{e}" for e in FLOOR_PLAN_ONLY)],
         eye_controls=_robot_view_eye(log),
     )
     text = rrb.Tabs(
@@ -315,9 +328,9 @@ def build_blueprint(log: RunLog) -> rrb.Blueprint:
     if "law" in paper:
         law = rrb.StateTimelineView(name="Fig. 6 commutation between w and w~", origin="/", contents=["/law"],
                                     time_view=axis)
-        left = rrb.Vertical(rrb.Horizontal(floor, scene), law, text, row_shares=[5, 1, 2])
+        left = rrb.Vertical(floor, rrb.Horizontal(scene, text, column_shares=[3, 2]), law, row_shares=[5, 4, 1])
     else:
-        left = rrb.Vertical(rrb.Horizontal(floor, scene), text, row_shares=[5, 2])
+        left = rrb.Vertical(floor, rrb.Horizontal(scene, text, column_shares=[3, 2]), row_shares=[5, 4])
 
     if {"w1", "w2"} <= paper:
         fig7 = rrb.Horizontal(
@@ -361,52 +374,67 @@ def build_blueprint(log: RunLog) -> rrb.Blueprint:
     )
 
 
-def _legend_box(xs: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The floor plan's legend area: right of the paths, as tall as they are (at least 1 m)."""
-    width = 1.6
-    x0 = xs.max() + 0.4
-    top = ys.max()
-    return np.array([x0, top - max(ys.max() - ys.min(), 1.0)]), np.array([x0 + width, top])
-
-
 def _legend_entries(log: RunLog) -> list[tuple[str, int]]:
-    entries = [("reference path (x1_d, x2_d)", REFERENCE_COLOR),
-               ("true path (" + ("1 kHz trace" if log.trace is not None else "samples") + ")", TRUE_COLOR),
-               ("odometry: the pose the controller used", ODOMETRY_COLOR),
-               ("robot outline every 7 s", SNAPSHOT_COLOR)]
+    entries = [("reference", REFERENCE_COLOR),
+               ("true path" + (" (1 kHz)" if log.trace is not None else ""), TRUE_COLOR),
+               ("odometry (controller)", ODOMETRY_COLOR),
+               ("robot every 7 s", SNAPSHOT_COLOR)]
     if geo.slip_patch(log) is not None:
         entries.append(("slip patch", SLIP_COLOR))
     return entries
 
 
-def _log_legend(rec: rr.RecordingStream, log: RunLog) -> None:
-    """The floor plan's key, scale and axes, drawn on the floor (a 3D view has no legend): a
-    coloured stroke per path with its name, a 1 m scale bar, and the x1, x2 axes at the origin."""
+def _floor_layout(log: RunLog) -> dict | None:
+    """Where the floor plan's key, scale and axes go, in metres, sized in `u`: about one line of
+    label text in the default view (labels keep their size on screen, so they scale with the
+    paths' span, which the eye frames). None for a run without a finite pose."""
     xs, ys = _extent(log)
     if not len(xs):
+        return None
+    u = max(np.ptp(xs), np.ptp(ys), 1.0) / 22.0
+    entries = _legend_entries(log)
+    x0 = xs.max() + 2.0 * u + 0.3  # the key's strokes start here, clear of the robot (0.3 m its half width)
+    width = 3.0 * u + 0.6 * u * max(len(label) for label, _ in entries)  # a stroke, a gap, the text
+    corner = (xs.min() - 1.5 * u, ys.min() - 1.5 * u)  # the axes' origin
+    return {"u": u, "x0": x0, "top": ys.max(), "entries": entries, "corner": corner,
+            "frame": ((corner[0] - u, corner[1] - u), (x0 + width + u, ys.max() + 1.5 * u))}
+
+
+def _log_legend(rec: rr.RecordingStream, log: RunLog) -> None:
+    """The floor plan's key, scale and axes, drawn on the floor (a 3D view has no legend): a
+    coloured stroke per path with its name, a 1 m scale bar, and arrows along x1 and x2 (with
+    the 0.5 m grid, the scale). Shown on the floor plan only (FLOOR_PLAN_ONLY)."""
+    box = _floor_layout(log)
+    if box is None:
         return
-    lo, hi = _legend_box(xs, ys)
-    step = 0.18
-    strokes, colors, labels = [], [], []
-    for i, (label, color) in enumerate(_legend_entries(log)):
-        y = hi[1] - i * step
-        strokes.append([[lo[0], y, 0.01], [lo[0] + 0.25, y, 0.01]])
+    u, x0, top = box["u"], box["x0"], box["top"]
+    strokes, anchors, colors, labels = [], [], [], []
+    for i, (label, color) in enumerate(box["entries"]):
+        y = top - 1.6 * u * i
+        strokes.append([[x0, y, 0.01], [x0 + 2.0 * u, y, 0.01]])
+        # a label is drawn centred on its point and half a line below it: the point half the
+        # text's width right of the stroke, half a line above it
+        anchors.append([x0 + 2.6 * u + 0.3 * u * len(label), y + 0.5 * u, 0.01])
         colors.append(color)
         labels.append(label)
     colors = np.array(colors, dtype=np.uint32)
-    rec.log("floor/legend", rr.LineStrips3D(strokes, colors=colors, radii=0.012),
-            rr.Points3D([[lo[0] + 0.3, s[0][1], 0.01] for s in strokes], radii=0.001, colors=colors,
-                        labels=labels, show_labels=True), static=True)
-    y = hi[1] - (len(strokes) + 0.5) * step
-    rec.log("floor/scale", rr.LineStrips3D([[[lo[0], y, 0.01], [lo[0] + 1.0, y, 0.01]],
-                                            [[lo[0], y - 0.04, 0.01], [lo[0], y + 0.04, 0.01]],
-                                            [[lo[0] + 1.0, y - 0.04, 0.01], [lo[0] + 1.0, y + 0.04, 0.01]]],
-                                           colors=0x000000FF, radii=0.006),
-            rr.Points3D([[lo[0] + 0.5, y - 0.08, 0.01]], radii=0.001, colors=0x000000FF, labels="1 m",
+    rec.log("floor/legend", rr.LineStrips3D(strokes, colors=colors, radii=0.25 * u),
+            rr.Points3D(anchors, radii=0.001, colors=colors, labels=labels, show_labels=True), static=True)
+    y = top - 1.6 * u * (len(strokes) + 0.5)
+    tick = 0.4 * u
+    rec.log("floor/scale", rr.LineStrips3D([[[x0, y, 0.01], [x0 + 1.0, y, 0.01]],
+                                            [[x0, y - tick, 0.01], [x0, y + tick, 0.01]],
+                                            [[x0 + 1.0, y - tick, 0.01], [x0 + 1.0, y + tick, 0.01]]],
+                                           colors=0x000000FF, radii=0.1 * u),
+            rr.Points3D([[x0 + 0.5, y - 1.2 * u, 0.01]], radii=0.001, colors=0x000000FF, labels="1 m (grid 0.5 m)",
                         show_labels=True), static=True)
-    rec.log("floor/axes", rr.Arrows3D(origins=[[0, 0, 0.012], [0, 0, 0.012]], vectors=[[0.5, 0, 0], [0, 0.5, 0]],
-                                      colors=np.array([0xC03030FF, 0x30A030FF], dtype=np.uint32), radii=0.008,
-                                      labels=["x1 [m]", "x2 [m]"], show_labels=True), static=True)
+    cx, cy = box["corner"]
+    length = 4.0 * u
+    axis_colors = np.array([0xC03030FF, 0x30A030FF], dtype=np.uint32)
+    rec.log("floor/axes", rr.Arrows3D(origins=[[cx, cy, 0.012]] * 2, vectors=[[length, 0, 0], [0, length, 0]],
+                                      colors=axis_colors, radii=0.12 * u),
+            rr.Points3D([[cx + length + 2.0 * u, cy, 0.012], [cx, cy + length + 0.8 * u, 0.012]], radii=0.001,
+                        colors=axis_colors, labels=["x1 [m]", "x2 [m]"], show_labels=True), static=True)
 
 
 def _log_paths(rec: rr.RecordingStream, log: RunLog, drawn: dict) -> None:
@@ -585,15 +613,16 @@ class Recorder:
     metrics)` at the end. run.rrd is one batch of the whole run (write_rrd); the live stream
     (LiveStream) sends the batches while the loop runs: the same entities, timelines and blueprint.
 
-    The first batch sends the blueprint (`activate`: make it the viewer's active layout, as a live
-    stream wants; else the default, as a file's) and what does not change; every batch sends its
+    The first batch sends the blueprint when `blueprint` (as a live stream's active layout: a file
+    gets it as its default from `rec.save`, which a viewer applies where a later send_blueprint
+    into a file is not) and what does not change; every batch sends its
     samples in columns (rr.send_columns) and re-sends the paths so far: drawn through the robot's
     poses sent while the run goes on, and as run.rrd has them (the true path from the whole
     trace) with the `final` batch.
     """
 
-    def __init__(self, rec: rr.RecordingStream, activate: bool = False) -> None:
-        self.rec, self.activate = rec, activate
+    def __init__(self, rec: rr.RecordingStream, blueprint: bool = False) -> None:
+        self.rec, self.blueprint = rec, blueprint
         self.sent = 0  # samples sent
         self._parts: list[RunLog] = []
         self._law: str | None = None
@@ -605,7 +634,8 @@ class Recorder:
     def send(self, batch: RunLog, final: bool = False) -> None:
         rec = self.rec
         if not self._parts:
-            rec.send_blueprint(build_blueprint(batch), make_active=self.activate, make_default=True)
+            if self.blueprint:
+                rec.send_blueprint(build_blueprint(batch), make_active=True, make_default=True)
             self._height, self._bodies = geo.model_bodies(batch.config)
             _log_scene(rec, batch, self._bodies)
             _log_styles(rec, batch)
@@ -644,7 +674,7 @@ def write_rrd(path: Path, log: RunLog, metrics: dict | None = None) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4())
     with rec:
-        rec.save(path)
+        rec.save(path, default_blueprint=build_blueprint(log))
         recorder = Recorder(rec)
         recorder.send(log, final=True)
         recorder.finish(log, metrics)
@@ -704,7 +734,7 @@ class LiveStream:
     def __init__(self, rec: rr.RecordingStream, interval_s: float = LIVE_INTERVAL_S,
                  budget: float = LIVE_BUDGET) -> None:
         self.rec, self.interval_s, self.budget = rec, interval_s, budget
-        self.recorder = Recorder(rec, activate=True)
+        self.recorder = Recorder(rec, blueprint=True)
         self.busy_s = 0.0
         self._growing: GrowingLog | None = None
         self._start = self._last = None
