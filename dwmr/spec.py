@@ -208,21 +208,31 @@ def simulate(spec: RunSpec, progress: bool = False, parts: tuple | None = None,
 
 
 def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
-            figures: bool | tuple[str, ...] = True, progress: bool = False,
+            figures: bool | tuple[str, ...] = True, progress: bool = False, video=None,
             spawn: bool = False, connect: str | None = None) -> dict:
     """Run `spec` and write its run directory at `out` (default: a new folder under runs/, see
     rundir.default_out); returns the metrics as written, their `run_dir` the folder written.
+    `video`: None, or the dwmr.video.VideoOptions of a run.mp4 (MuJoCo plant only).
 
     `spawn` (start a native viewer) or `connect` (a viewer's or gRPC server's URL or port):
     stream the run live while it runs (dwmr.recording.LiveStream), as well as writing run.rrd
     unless `rrd` is False.
 
     Everything is checked before anything is created: `out` (rundir.check_out), then the spec's
-    parts (build), then the viewer; a second writer of the same `out` is refused before its run
-    starts.
+    parts (build) and, with a video, that it can be rendered, then the live viewer; a second
+    writer of the same `out` is refused before its run starts.
     """
+    if video is not None:
+        from dataclasses import replace
+
+        from dwmr.video import check_plant, check_renderer
+
+        check_plant(spec.plant)
+        video = replace(video, progress=progress)
     target = rundir.check_out(out) if out is not None else rundir.default_out(spec.as_config())
     parts = build(spec)
+    if video is not None:
+        check_renderer()
     live = None
     if spawn or connect is not None:
         from dwmr.recording import LiveStream
@@ -233,7 +243,7 @@ def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
             log = simulate(spec, progress=progress, parts=parts, observe=live)
             if live is not None:
                 live.catch_up(log)  # the viewer has the whole run before the files are written
-            metrics = rundir.write_run_dir(claimed, log, rrd=rrd, figures=figures)
+            metrics = rundir.write_run_dir(claimed, log, rrd=rrd, figures=figures, video=video)
         if live is not None:  # the metrics as run.rrd shows them (written before its own write time was known)
             live.finish(log, {k: v for k, v in metrics.items() if k != "rrd_write_s"})
     finally:
@@ -260,6 +270,9 @@ def summary(metrics: dict, out: Path) -> str:
                      f"{metrics['switches']} switches.")
         lines.append(line)
     lines.append(f"Run directory: {out}")
+    if metrics.get("video"):
+        v = metrics["video"]
+        lines.append(f"Video: {Path(out) / v['file']} ({v['frames']} frames at {v['fps']} fps, {', '.join(v['views'])}).")
     if (Path(out) / "run.rrd").exists():
         lines.append(viewer_hint(Path(out) / "run.rrd"))
     return "\n".join(lines)
