@@ -160,7 +160,7 @@ def streaming_cost(repeats: int = 5) -> dict:
             if i:
                 plain.append(t_plain)
                 live.append(t_live)
-                batches.append(len(stream.recorder._parts))
+                batches.append(stream.recorder.batches)
     finally:
         os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=10)

@@ -663,6 +663,10 @@ class Recorder:
         _log_paths(rec, _joined(self._parts) if final else _sketch(self._parts, self._motion), self._drawn)
         self.sent += batch.samples
 
+    @property
+    def batches(self) -> int:
+        return len(self._parts)
+
     def finish(self, log: RunLog, metrics: dict) -> None:
         """The configuration, metrics and outcome of the whole run `log`."""
         self.rec.log("config", rr.TextDocument(config_markdown(log, metrics), media_type=rr.MediaType.MARKDOWN),
@@ -739,9 +743,10 @@ class LiveStream:
     After each sample it looks at the growing log and sends the samples not yet sent as one batch
     through a Recorder (the mechanism that writes run.rrd) when `interval_s` of wall time have
     passed since the last batch and the stream's time so far is at most `budget` of the run's
-    (a batch costs a few milliseconds: on a fast run the batches are fewer, never the cost more); `catch_up(log)` sends the rest when the loop has ended, `finish(log, metrics)` the
-    run's configuration and metrics, `close()` flushes and disconnects. It reads the log and never steers the loop. `busy_s` is the wall
-    time it spent in the loop (the cost that `dwmr bench` measures).
+    (a batch costs a few milliseconds: on a fast run the batches are fewer, never the cost more).
+    `catch_up(log)` sends the rest when the loop has ended, `finish(log, metrics)` the run's
+    configuration and metrics, `close()` flushes and disconnects. It reads the log and never
+    steers the loop. `busy_s` is the wall time it spent in the loop.
     """
 
     def __init__(self, rec: rr.RecordingStream, interval_s: float = LIVE_INTERVAL_S,

@@ -123,7 +123,7 @@ def test_a_run_streamed_in_batches_holds_what_run_rrd_holds(tmp_path, interval_s
     metrics = compute_metrics(log)
     live.finish(log, metrics)
     live.close()
-    batches = len(live.recorder._parts)
+    batches = live.recorder.batches
     assert batches > (log.samples if interval_s == 0 else 2)  # the run went out in many batches
     write_rrd(tmp_path / "run.rrd", log, metrics)
     _assert_same_recording(_chunks(stream_path), _view_names(stream_path), tmp_path / "run.rrd")
