@@ -295,6 +295,11 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
             p.join(timeout=5)
             if p.is_alive():
                 p.kill()
+    # the pool's manager thread sees its workers gone and closes its wake-up pipe; until it has,
+    # the interpreter's exit hook may write to that pipe as it closes and print a traceback
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if manager is not None:
+        manager.join(timeout=5)
 
 
 def _import_ray():
