@@ -799,9 +799,15 @@ class LiveStream:
         rest = log if self._growing is None else self._growing.log(self.recorder.sent)
         self.recorder.send(rest, final=True)
 
-    def finish(self, log: RunLog, metrics: dict) -> None:
-        """The run's configuration, metrics and outcome (as in run.rrd's `config`)."""
+    def finish(self, log: RunLog, metrics: dict, video: Path | None = None) -> None:
+        """The run's configuration, metrics and outcome (as in run.rrd's `config`); with `video`
+        (the run's run.mp4, rendered after the run) the video and the layout with its tab."""
         self.recorder.finish(log, metrics)
+        if video is not None:
+            from dwmr.video import log_video
+
+            log_video(self.rec, video, log)
+            self.rec.send_blueprint(build_blueprint(log, video=True), make_active=True, make_default=True)
 
     def close(self) -> None:
         """Flush (bounded in time: a viewer that went away does not hold the run) and disconnect."""

@@ -245,7 +245,8 @@ def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
                 live.catch_up(log)  # the viewer has the whole run before the files are written
             metrics = rundir.write_run_dir(claimed, log, rrd=rrd, figures=figures, video=video)
         if live is not None:  # the metrics as run.rrd shows them (written before its own write time was known)
-            live.finish(log, {k: v for k, v in metrics.items() if k != "rrd_write_s"})
+            live.finish(log, {k: v for k, v in metrics.items() if k != "rrd_write_s"},
+                        video=claimed.out / "run.mp4" if metrics.get("video") else None)
     finally:
         if live is not None:
             live.close()

@@ -180,3 +180,31 @@ def test_bad_video_options_are_one_line_and_exit_2_before_anything_runs(tmp_path
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and name in lines[0] and "Traceback" not in res.stderr, res.stderr
     assert not out.exists()
+
+
+def test_a_live_stream_gets_the_video_at_the_end(renderer, tmp_path):
+    """With --video and --spawn / --connect the viewer gets the video too, after the run (it is
+    rendered then): the stream holds run.rrd's video entity, frame for frame."""
+    import uuid
+
+    import rerun as rr
+    from rrdtools import temporal
+
+    from dwmr import rundir
+    from dwmr.recording import APP_ID, LiveStream
+    from dwmr.video import VideoOptions
+
+    rec = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4())
+    streamed = tmp_path / "streamed.rrd"
+    rec.save(streamed)  # a stand-in for a viewer: what the stream sends, in a file
+    live = LiveStream(rec)
+    log = simulate(SPEC, observe=live)
+    live.catch_up(log)
+    out = tmp_path / "run"
+    metrics = rundir.write_run_dir(out, log, figures=False, video=VideoOptions(fps=5, width=64, height=48))
+    live.finish(log, metrics, video=out / "run.mp4")
+    live.close()
+    got = temporal(streamed, "/video", "VideoFrameReference:timestamp")
+    want = temporal(out / "run.rrd", "/video", "VideoFrameReference:timestamp")
+    assert got.num_rows == want.num_rows == metrics["video"]["frames"]
+    assert got.column("sim_time").to_pylist() == want.column("sim_time").to_pylist()
