@@ -420,9 +420,9 @@ def _log_legend(rec: rr.RecordingStream, log: RunLog) -> None:
     for i, (label, color) in enumerate(box["entries"]):
         y = top - 1.6 * u * i
         strokes.append([[x0, y, 0.01], [x0 + 2.0 * u, y, 0.01]])
-        # a label is drawn centred on its point and half a line below it: the point half the
-        # text's width right of the stroke, half a line above it
-        anchors.append([x0 + 2.6 * u + 0.3 * u * len(label), y + 0.5 * u, 0.01])
+        # a label is drawn centred on its point and below it (the web viewer, checked): the point
+        # half the text's width right of the stroke and most of a line above it
+        anchors.append([x0 + 2.6 * u + 0.3 * u * len(label), y + 1.2 * u, 0.01])
         colors.append(color)
         labels.append(label)
     colors = np.array(colors, dtype=np.uint32)
