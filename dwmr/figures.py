@@ -85,13 +85,15 @@ def design_styles(names) -> dict[str, tuple[str, str, str]]:
 
 
 def readable_log_axis(axis) -> None:
-    """A log axis labelled in plain numbers (0.1, 2, 50, not 10^-1): at 1, 2 and 5 per decade when
-    it spans at most three decades, at the decades otherwise. Call after the limits are set."""
+    """A log axis labelled in plain numbers (0.1, 2, 50, not 10^-1): at every digit when it spans
+    at most about a decade, at 1, 2 and 5 up to three decades, at the decades beyond. Call after
+    the limits are set."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullLocator
 
     lo, hi = sorted(axis.get_view_interval())
-    few = lo > 0 and np.log10(hi / lo) <= 3
-    axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0) if few else (1.0,)))
+    decades = np.log10(hi / lo) if lo > 0 else np.inf
+    subs = tuple(range(1, 10)) if decades <= 1.2 else (1.0, 2.0, 5.0) if decades <= 3 else (1.0,)
+    axis.set_major_locator(LogLocator(base=10, subs=subs))
     axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
     axis.set_minor_locator(NullLocator())
 
