@@ -420,9 +420,9 @@ def _log_legend(rec: rr.RecordingStream, log: RunLog) -> None:
     for i, (label, color) in enumerate(box["entries"]):
         y = top - 1.6 * u * i
         strokes.append([[x0, y, 0.01], [x0 + 2.0 * u, y, 0.01]])
-        # a label is drawn centred on its point and half a line below it: the point half the
-        # text's width right of the stroke, half a line above it
-        anchors.append([x0 + 2.6 * u + 0.3 * u * len(label), y + 0.5 * u, 0.01])
+        # a label is drawn centred on its point and below it (the web viewer, checked): the point
+        # half the text's width right of the stroke and most of a line above it
+        anchors.append([x0 + 2.6 * u + 0.3 * u * len(label), y + 1.2 * u, 0.01])
         colors.append(color)
         labels.append(label)
     colors = np.array(colors, dtype=np.uint32)
@@ -799,9 +799,15 @@ class LiveStream:
         rest = log if self._growing is None else self._growing.log(self.recorder.sent)
         self.recorder.send(rest, final=True)
 
-    def finish(self, log: RunLog, metrics: dict) -> None:
-        """The run's configuration, metrics and outcome (as in run.rrd's `config`)."""
+    def finish(self, log: RunLog, metrics: dict, video: Path | None = None) -> None:
+        """The run's configuration, metrics and outcome (as in run.rrd's `config`); with `video`
+        (the run's run.mp4, rendered after the run) the video and the layout with its tab."""
         self.recorder.finish(log, metrics)
+        if video is not None:
+            from dwmr.video import log_video
+
+            log_video(self.rec, video, log)
+            self.rec.send_blueprint(build_blueprint(log, video=True), make_active=True, make_default=True)
 
     def close(self) -> None:
         """Flush (bounded in time: a viewer that went away does not hold the run) and disconnect."""
