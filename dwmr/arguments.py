@@ -62,6 +62,21 @@ def numbers(n: int, what: str):
     return parse
 
 
+def subset_of(allowed: tuple, parse=str):
+    """A comma-separated subset of `allowed`, each item read by `parse` (`parse_number` for numbers)."""
+    def read(text: str) -> tuple:
+        try:
+            items = tuple(parse(t) for t in text.split(",") if t)
+        except ValueError:
+            items = ()
+        if not items or any(t not in allowed for t in items):
+            raise argparse.ArgumentTypeError(f"must be a comma-separated subset of {', '.join(map(str, allowed))}, "
+                                             f"got {text!r}")
+        return items
+
+    return read
+
+
 def number(what: str):
     """A finite number; its range is checked where the value is used (RunSpec), which names the option."""
     def parse(text: str) -> float:

@@ -18,7 +18,6 @@ Writes DIR/runs (one run directory each), DIR/results.csv, DIR/summary.csv, DIR/
 """
 from __future__ import annotations
 
-import argparse
 import csv
 import functools
 import importlib.util
@@ -28,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dwmr.arguments import Parser, count
+from dwmr.arguments import Parser, count, subset_of
 from dwmr.references import make_reference
 from dwmr.figures import figure_formats
 from dwmr.spec import RunSpec
@@ -103,17 +102,6 @@ def design_options(label: str) -> tuple[str, dict]:
     study = sampling_study()
     d = next(d for d in study.DESIGNS if d.label == label)
     return d.controller, d.at(T, study.LAMBDA_MATCHED)
-
-
-def choice_list(allowed: tuple[str, ...]):
-    """argparse type: a comma-separated subset of `allowed`."""
-    def parse(text: str) -> tuple[str, ...]:
-        items = tuple(t for t in text.split(",") if t)
-        bad = [t for t in items if t not in allowed]
-        if bad or not items:
-            raise argparse.ArgumentTypeError(f"must be a comma-separated subset of {', '.join(allowed)}, got {text!r}")
-        return items
-    return parse
 
 
 def grid(axes: dict) -> list[tuple[dict, RunSpec]]:
@@ -291,11 +279,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("runs/robustness"), help="study folder")
     p.add_argument("--quick", action="store_true", help="a small grid (paper path, two faults, two seeds)")
     p.add_argument("--workers", type=count(1, "processes", maximum=256), default=None, help="worker processes (default: all cores)")
-    p.add_argument("--paths", type=choice_list(FULL["paths"]), default=None, metavar="P,P",
+    p.add_argument("--paths", type=subset_of(FULL["paths"]), default=None, metavar="P,P",
                    help="a subset of the grid: only these paths (of paper, figure8)")
     p.add_argument("--seeds", type=count(1, "seeds"), default=None,
                    help="a subset of the grid: at most this many seeds per random fault (the first ones)")
-    p.add_argument("--faults", type=choice_list(tuple(FAULTS)), default=None, metavar="F,F",
+    p.add_argument("--faults", type=subset_of(tuple(FAULTS)), default=None, metavar="F,F",
                    help="a subset of the grid: only these faults (and the nominal runs)")
     p.add_argument("--backend", choices=BACKENDS, default="process", help="process (default) or ray")
     p.add_argument("--address", default=None, help="with --backend ray: an existing cluster's address")

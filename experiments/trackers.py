@@ -16,12 +16,11 @@ DIR/results.md (tracker x T tables per plant, scenario and path).
 """
 from __future__ import annotations
 
-import argparse
 import itertools
 import sys
 from pathlib import Path
 
-from dwmr.arguments import Parser, count
+from dwmr.arguments import Parser, count, parse_number, subset_of
 from dwmr.baselines import TRACKERS
 from dwmr.spec import RunSpec
 from dwmr.sweep import run_study, write_table
@@ -63,20 +62,6 @@ def grid(axes: dict) -> list[tuple[dict, RunSpec]]:
     return out
 
 
-def numbers_of(allowed: tuple[float, ...]):
-    """argparse type: a comma-separated subset of `allowed` (numbers)."""
-    def parse(text: str) -> tuple[float, ...]:
-        try:
-            items = tuple(float(t) for t in text.split(",") if t)
-        except ValueError:
-            items = ()
-        if not items or any(t not in allowed for t in items):
-            raise argparse.ArgumentTypeError(f"must be a comma-separated subset of {', '.join(map(str, allowed))}, "
-                                             f"got {text!r}")
-        return items
-    return parse
-
-
 def markdown(rows: list[dict]) -> str:
     Ts = sorted({float(r["T"]) for r in rows})
     out = ["# Trackers over the sampling period", "",
@@ -103,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quick", action="store_true", help="a small grid (circle, T = 0.5 s, two trackers)")
     p.add_argument("--workers", type=count(1, "processes"), default=None, help="worker processes (default: all cores)")
     p.add_argument("--force", action="store_true", help="recompute every run, finished or not")
-    p.add_argument("--T", type=numbers_of(FULL["T"]), default=None, metavar="T,T",
+    p.add_argument("--T", type=subset_of(FULL["T"], parse_number), default=None, metavar="T,T",
                    help="a subset of the grid: only these periods (of 0.05, 0.1, 0.2, 0.5, 1)")
     p.add_argument("--mujoco-zero-error-only", action="store_true",
                    help="a subset of the grid: on MuJoCo, the zero-error runs only")

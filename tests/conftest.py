@@ -137,3 +137,14 @@ def synthetic_log() -> RunLog:
 def kinematic_log() -> RunLog:
     """The same run as the kinematic plant would log it: no voltages, no trace."""
     return make_synthetic_log(mujoco=False)
+
+
+@pytest.fixture
+def strict_rerun():
+    """Rerun raises on bad data instead of dropping it with a warning (for the recording tests)."""
+    import rerun as rr
+
+    before = rr.strict_mode()
+    rr.set_strict_mode(True)
+    yield
+    rr.set_strict_mode(before)

@@ -13,13 +13,7 @@ from rrdtools import seconds, static, temporal
 SIGNAL_COLUMNS = [col for col, _, _ in SIGNALS] + ["xi1", "xi2", "w1", "w2", "dist"]  # generic, then declared
 
 
-@pytest.fixture(autouse=True)
-def strict_rerun():
-    """Bad data must raise, not be dropped with a warning."""
-    before = rr.strict_mode()
-    rr.set_strict_mode(True)
-    yield
-    rr.set_strict_mode(before)
+pytestmark = pytest.mark.usefixtures("strict_rerun")  # tests/conftest.py
 
 
 @pytest.fixture

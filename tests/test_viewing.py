@@ -43,13 +43,7 @@ from rrdtools import seconds, static, temporal  # noqa: E402
 from dwmr.recording import ROBOT_RATE_HZ, write_rrd  # noqa: E402
 
 
-@pytest.fixture(autouse=True)
-def strict_rerun():
-    """Bad data must raise, not be dropped with a warning."""
-    before = rr.strict_mode()
-    rr.set_strict_mode(True)
-    yield
-    rr.set_strict_mode(before)
+pytestmark = pytest.mark.usefixtures("strict_rerun")  # tests/conftest.py
 
 
 def _xyz(table, component="Transform3D:translation"):
