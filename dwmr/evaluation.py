@@ -113,11 +113,13 @@ def windowed_max_min(p: np.ndarray, k0: np.ndarray, pose: np.ndarray, u: np.ndar
     ub = np.full(len(p), np.inf)
     for a in range(0, len(p), 1 << 15):  # in pieces that stay in the cache: linear in practice too
         part = slice(a, a + (1 << 15))
-        pp, kp, lp, hp = p[part], k0[part], lo[part], hi[part]
-        for centre in (kp, kp + _along_track_lag(pp, kp, pose, u, T)):
+        pp, kp, lp, hp, up = p[part], k0[part], lo[part], hi[part], ub[part]
+        lag = _along_track_lag(pp, kp, pose, u, T)
+        moved = np.flatnonzero(lag)  # a point without lag has its own sample's arcs already
+        for centre, at in ((kp, slice(None)), (kp[moved] + lag[moved], moved)):
             for o in (-1, 0, 1):
-                k = np.clip(centre + o, lp, hp)
-                np.minimum(ub[part], arc_distance(pp, pose[k], u[k], T), out=ub[part])
+                k = np.clip(centre + o, lp[at], hp[at])
+                up[at] = np.minimum(up[at], arc_distance(pp[at], pose[k], u[k], T))
     B = max(1, int(np.sqrt(2 * w + 1)))  # arcs per block
     centre, radius = _block_discs(pose, u, T, B)
     best = -np.inf

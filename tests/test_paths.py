@@ -334,3 +334,15 @@ def test_distances_to_the_curve_match_a_brute_force_search_over_its_window():
         brute = np.array([brute_distance(ref.curve, p, proj.u[a], proj.u[b]) for p, a, b in zip(q, lo, hi)])
         assert_allclose(np.abs(signed), brute, rtol=0, atol=1e-9)
         assert proj.max_distance(q, t) == pytest.approx(brute.max(), abs=1e-9)
+
+
+def test_max_distance_is_the_largest_refined_distance_over_many_close_points():
+    """5,000 points within 1 mm of the paper path (lines and an arc) and of the figure-eight, as a
+    slow, even error leaves a 1 kHz trace: the pruned search (by each segment's sagitta, chunk by
+    chunk) returns exactly the largest of the distances refined at every point."""
+    rng = np.random.default_rng(7)
+    for ref in (PATHS.create("paper", 0.5), PATHS.create("figure8", 0.5)):
+        proj = CurveProjection(ref)
+        t = np.sort(rng.uniform(0, ref.last * ref.T, 5000))
+        q = ref.curve.position(proj.reference_arc(t)) + rng.uniform(-0.001, 0.001, (5000, 2))
+        assert proj.max_distance(q, t) == np.max(np.abs(proj.project(q, t)[1]))

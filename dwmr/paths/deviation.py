@@ -35,8 +35,11 @@ class CurveProjection:
         self.s = np.linspace(0.0, total, n + 1)
         self.u = self.curve.u_of_s(self.s)
         self.p = self.curve.point(self.u)
-        # the largest curvature near the polyline (twice its largest at the vertices, against a peak between them)
-        self.kappa_max = 2 * float(np.max(np.abs(self.curve.curvature_u(self.u))))
+        # per segment, the largest curvature near it: twice the largest at its own and its neighbours'
+        # vertices (against a peak between them)
+        k = np.abs(self.curve.curvature_u(self.u))
+        near = np.maximum.reduce([k[np.clip(np.arange(n) + o, 0, n)] for o in (-1, 0, 1, 2)])
+        self.kappa_segment = 2 * near
 
     def _window(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Polyline indices (lo, hi) of the arc the reference covers within WINDOW_S of t, and MARGIN_M."""
@@ -50,6 +53,11 @@ class CurveProjection:
 
     def nearest_on_polyline(self, q: np.ndarray, t: np.ndarray):
         """(distance, parameter, window lo, window hi) of the nearest point of the polyline to each q."""
+        d, seg, frac, lo, hi = self._nearest(q, t)
+        return d, self.u[seg] + frac * (self.u[seg + 1] - self.u[seg]), lo, hi
+
+    def _nearest(self, q: np.ndarray, t: np.ndarray):
+        """(distance, segment, fraction along it, window lo, window hi) of the nearest polyline point."""
         lo, hi = self._window(t)
         qx, qy = np.ascontiguousarray(q[:, 0]), np.ascontiguousarray(q[:, 1])
         px, py = self.p[:, 0], self.p[:, 1]
@@ -64,7 +72,7 @@ class CurveProjection:
             d2 = (ex - f * dx[i]) ** 2 + (ey - f * dy[i]) ** 2
             closer = d2 < best
             best[closer], seg[closer], frac[closer] = d2[closer], i[closer], f[closer]
-        return np.sqrt(best), self.u[seg] + frac * (self.u[seg + 1] - self.u[seg]), lo, hi
+        return np.sqrt(best), seg, frac, lo, hi
 
     def refine(self, q: np.ndarray, u: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(u, signed distance) of the nearest curve point, by Newton on g(u) = (p(u) - q) . p'(u) = 0
@@ -92,14 +100,26 @@ class CurveProjection:
         _, u, lo, hi = self.nearest_on_polyline(q, t)
         return self.refine(q, u, lo, hi)
 
-    def max_distance(self, q: np.ndarray, t: np.ndarray) -> float:
-        """max |distance| to the curve over many points: the polyline's distance differs from the
-        curve's by at most its sagitta h^2 kappa / 8, so only the points within twice that of the
-        polyline's maximum can hold the curve's; those are refined on the curve."""
-        d, u, lo, hi = self.nearest_on_polyline(q, t)
-        sagitta = (self.s[1] - self.s[0]) ** 2 * self.kappa_max / 8
-        near = np.flatnonzero(d >= d.max() - 2 * sagitta - 1e-12)
-        return float(np.max(np.abs(self.refine(q[near], u[near], lo[near], hi[near])[1])))
+    def max_distance(self, q: np.ndarray, t: np.ndarray, chunk: int = 512) -> float:
+        """max |distance| to the curve over many points. A point's polyline distance differs from its
+        curve distance by at most the sagitta h^2 kappa / 8 of its segment, so only the points whose
+        polyline distance plus sagitta reaches the largest distance less sagitta can hold the
+        maximum. Those are refined on the curve in decreasing order of that bound, a chunk at a
+        time, until the rest cannot beat the largest found: a slow, even error leaves thousands of
+        1 kHz points in the band, and on straight stretches the sagitta is 0."""
+        d, seg, frac, lo, hi = self._nearest(q, t)
+        u = self.u[seg] + frac * (self.u[seg + 1] - self.u[seg])
+        sagitta = (self.s[1] - self.s[0]) ** 2 * self.kappa_segment[seg] / 8
+        bound = d + sagitta + 1e-12
+        near = np.flatnonzero(bound >= np.max(d - sagitta))
+        near = near[np.argsort(-bound[near], kind="stable")]
+        best = -np.inf
+        for start in range(0, len(near), chunk):
+            idx = near[start:start + chunk]
+            if bound[idx[0]] < best:
+                break
+            best = max(best, float(np.max(np.abs(self.refine(q[idx], u[idx], lo[idx], hi[idx])[1]))))
+        return best
 
     def reference_arc(self, t: np.ndarray) -> np.ndarray:
         return np.interp(t, np.arange(len(self.arc)) * self.T, self.arc)
