@@ -84,7 +84,8 @@ class Design:
     at(T, lam): the controller options whose error dynamics have the rates lam (and 1.2 lam);
     paper: the options of the `paper` gains column (None: not in that column); tuned: whether
     the design is tuned (ablations are run at matched gains only); commutes: whether it switches
-    laws (only then is its `switches` count reported).
+    laws (only then is its `switches` count reported); faulted: whether it runs the scenarios with
+    faults (noise, delay) too, or only the fault-free ones.
     """
 
     label: str
@@ -94,6 +95,7 @@ class Design:
     paper: dict | None = None
     tuned: bool = True
     commutes: bool = False
+    faulted: bool = True
 
 
 DESIGNS: list[Design] = [
@@ -102,16 +104,19 @@ DESIGNS: list[Design] = [
     Design("exact_point", "exact_point", "preview", lambda T, lam: {"lam": lam}),
     Design("euler", "euler", "preview", lambda T, lam: {"poles": [math.exp(-lam * T), math.exp(-1.2 * lam * T)]},
            paper={}),
+    # naive emulation (instantaneous feed-forward) shows its first-order error without faults; the
+    # faults are measured on the held variants
     *(Design(f"dfl, {ff}", "dfl", ff, (lambda ff: lambda T, lam: {"kp": 1.2 * lam**2, "kd": 2.2 * lam,
-                                                                   "feedforward": ff})(ff), paper={"feedforward": ff})
-      for ff in ("held", "instantaneous")),
+                                                                   "feedforward": ff})(ff), paper={"feedforward": ff},
+             faulted=ff == "held") for ff in ("held", "instantaneous")),
     *(Design(f"kanayama, {ff}", "kanayama", ff, (lambda ff: lambda T, lam: _kanayama(lam, ff))(ff),
-             paper={"feedforward": ff}) for ff in ("held", "instantaneous")),
+             paper={"feedforward": ff}, faulted=ff == "held") for ff in ("held", "instantaneous")),
     # the trackers people use (issue 16): the path followers with held feed-forward (the reference's
-    # mean speed over the sample), the MPC on the exact model with the reference ahead
-    *(Design(name, name, "held", (lambda name: lambda T, lam: {**_tracker(name, T, lam), "feedforward": "held"})(name),
-             paper={"feedforward": "held"}) for name in ("pure_pursuit", "rear_wheel", "lqr")),
-    Design("mpc", "mpc", "preview", lambda T, lam: _tracker("mpc", T, lam), paper={}),
+    # mean speed over the sample), the MPC on the exact model with the reference ahead; they have no
+    # former gains (their registered defaults are experiments/trackers.py's study)
+    *(Design(name, name, "held", (lambda name: lambda T, lam: {**_tracker(name, T, lam), "feedforward": "held"})(name))
+      for name in ("pure_pursuit", "rear_wheel", "lqr")),
+    Design("mpc", "mpc", "preview", lambda T, lam: _tracker("mpc", T, lam)),
     # ablations of exact_robust: each puts one of its three changes back to the paper's
     Design("exact_robust, world origin", "exact_robust", "preview",
            lambda T, lam: {**_robust(T, lam), "origin": "world"}, tuned=False),
@@ -139,11 +144,11 @@ SCENARIOS = {
     "encoder_noise": Scenario(faults={"encoder_noise_counts": NOISE_COUNTS}, plants=("mujoco",), seeded=True),
     "delay": Scenario(faults={"delay_s": DELAY_S}, plants=("mujoco",)),
 }
-# seeds of the noise scenario: 8 for the designs whose targets are checked (at matched gains), 4 for
-# the others at matched gains, 2 for tuned (the seeds are the same realisations for every design)
+# seeds of the noise scenario: 8 for the designs whose targets are checked (at matched gains), 2 for
+# the others at matched gains, 1 for tuned (the seeds are the same realisations for every design)
 CHECKED = ("exact_robust", "exact_point")
 FULL = dict(T=(0.05, 0.1, 0.2, 0.5, 1.0), paths=("paper", "circle", "figure8"),
-            seeds={"checked": 8, "matched": 4, "tuned": 2},
+            seeds={"checked": 8, "matched": 2, "tuned": 1},
             grid=LAMBDA_GRID, designs=None, paper_scenarios=("zero_error", "initial_error"))
 QUICK = dict(T=(0.5,), paths=("circle", "figure8"), seeds={"checked": 1, "matched": 1, "tuned": 1}, grid=(0.5, 1.0, 2.0),
              designs=("exact", "exact_robust", "exact_point", "kanayama, held", "kanayama, instantaneous"),
@@ -199,7 +204,9 @@ def evaluation_grid(axes: dict, tuned: dict[tuple[str, float], float]) -> list[t
             settings.append(("tuned", None))  # lambda per T, from the training runs
         for gains, lam_setting in settings:
             paths = [p for p in axes["paths"] if gains != "tuned" or p != TRAINING["path"]]
-            scenarios = SCENARIOS if gains != "paper" else {s: SCENARIOS[s] for s in axes["paper_scenarios"]}
+            scenarios = {s: sc for s, sc in SCENARIOS.items() if d.faulted or not sc.faults}
+            if gains == "paper":
+                scenarios = {s: sc for s, sc in scenarios.items() if s in axes["paper_scenarios"]}
             for path in paths:
                 for T in axes["T"]:
                     lam = tuned[(d.label, T)] if gains == "tuned" else lam_setting
