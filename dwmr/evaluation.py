@@ -178,7 +178,8 @@ def performance(log: RunLog, l: float | None = None) -> dict:
 
     effort = T sum(u1^2 + (l u2)^2) [m^2/s], the commanded wheel-rim speeds' energy, with l the
     half axle of the robot the run simulated unless given (dwmr.robot_geometry.of_run); sat_time_s =
-    T sum(sat) (MuJoCo only); iae = T sum(|position error|) [m s]. From an initial error:
+    T sum(sat) (MuJoCo only); iae = T sum(|position error|) [m s]; max_model_step_error
+    (`model_step_error`). From an initial error:
     settling_time_s = the first sample time from which the true position error stays within
     SETTLE_M (None if the last sample is outside), max_position_error_after_transient = the
     largest error from TRANSIENT_S on (None for a shorter run), final_position_error_true = the
@@ -198,8 +199,23 @@ def performance(log: RunLog, l: float | None = None) -> dict:
         "iae": float(T * pos.sum()),
         "effort": float(T * np.sum(s["u1"] ** 2 + (l * s["u2"]) ** 2)),
         "sat_time_s": float(T * np.sum(s["sat"])) if "sat" in s else 0.0,
+        "max_model_step_error": model_step_error(log),
         **transient(pos, T),
     }
+
+
+def model_step_error(log: RunLog) -> float | None:
+    """Largest distance [m] between the true position at sample k + 1 and where the exact model
+    (eq. 6) puts it from the true pose at k under the command held over sample k: how far the
+    plant departs from the model the exact designs are built on within one hold, a disturbance
+    that no design on that model can cancel before the next sample (round-off on the kinematic
+    plant; None for a run of one sample)."""
+    s, T = log.signals, log.T
+    if log.samples < 2:
+        return None
+    pose = np.column_stack([s["x1_true"], s["x2_true"], s["theta0_true"]])
+    predicted = step_exact(pose[:-1], np.column_stack([s["u1"], s["u2"]])[:-1], T)
+    return float(np.max(np.hypot(*(pose[1:, :2] - predicted[:, :2]).T)))
 
 
 def transient(pos: np.ndarray, T: float) -> dict:

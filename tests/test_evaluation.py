@@ -2,8 +2,10 @@
 import numpy as np
 import pytest
 
-from dwmr.evaluation import path_deviation, performance
+from dwmr.evaluation import model_step_error, path_deviation, performance
+from dwmr.kinematics import step_euler, step_exact
 from dwmr.runlog import RunLog
+from dwmr.spec import RunSpec, simulate
 
 
 def two_sample_log(true_theta0, u1, u2, T=1.0):
@@ -120,3 +122,22 @@ def test_the_pruned_deviation_is_the_brute_force_one_exactly(path, plant, T, ini
         for c in ("x1_d", "x2_d", "theta0_d", "u1_d", "u2_d"):
             log.signals[c] = np.concatenate([log.signals[c][lag:], np.repeat(log.signals[c][-1:], lag)])
     assert path_deviation(log) == brute_force_deviation(log)
+
+
+@pytest.mark.parametrize("model", ["exact", "euler"])
+def test_model_step_error_is_the_plants_departure_from_eq_6_over_one_hold(model):
+    """On the kinematic plant stepping eq. 6 the one-step error is round-off; on the one stepping
+    forward Euler it is, sample by sample, the closed-form difference of the two steps
+    (|2 psi(u2) u1 e(theta + T u2 / 2) - T u1 e(theta)|), from an initial error with turning
+    commands (the figure-eight, T = 0.5 s)."""
+    log = simulate(RunSpec(path="figure8", plant="kinematic", controller="exact_point", T=0.5,
+                           init_error=(0.05, -0.05, 0.1), plant_options={"model": model}))
+    s = log.signals
+    pose = np.column_stack([s["x1_true"], s["x2_true"], s["theta0_true"]])
+    u = np.column_stack([s["u1"], s["u2"]])
+    if model == "exact":
+        assert model_step_error(log) <= 1e-15
+    else:
+        gap = np.hypot(*(step_euler(pose[:-1], u[:-1], 0.5) - step_exact(pose[:-1], u[:-1], 0.5))[:, :2].T)
+        assert gap.max() > 0.01  # the commands turn: the two models differ by centimetres
+        assert model_step_error(log) == pytest.approx(gap.max(), rel=0, abs=1e-12)
