@@ -18,8 +18,8 @@ Scenarios (column `scenario`): zero initial error; initial error (0.05 m, -0.05 
 2 encoder counts of noise (seeds); a 20 ms actuation delay; the first two on both plants, the
 last two on MuJoCo. The baselines' feed-forward (column `feedforward`) is `held` (the sample's
 mean inputs, what an informed digital implementation uses) or `instantaneous` (the rates at kT,
-naive emulation, in the fault-free scenarios only); the discrete designs (exact, exact_robust, exact_point, euler) read the
-reference poses ahead (`preview`), which carry the held inputs.
+naive emulation, in the fault-free scenarios only); the discrete designs (exact, exact_robust,
+exact_point, euler) read the reference poses ahead (`preview`), which carry the held inputs.
 
 Writes DIR/runs (one run directory each; finished runs are never recomputed, so a killed study
 resumes), DIR/tuning.csv (the training runs and each design's chosen lambda), DIR/results.csv
