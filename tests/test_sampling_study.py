@@ -133,3 +133,37 @@ def test_report_never_rewrites_a_folder_the_study_did_not_write(tmp_path):
     assert res.returncode == 2 and res.stderr.count("\n") == 1 and "not a dwmr study folder" in res.stderr
     assert (mine / "results.md").read_text() == "my notes\n" and sorted(p.name for p in mine.iterdir()) == [
         "results.csv", "results.md"]
+
+
+def test_the_full_grid_gives_every_design_the_same_cases():
+    """The protocol of the README, on the full grid (built, not run): at matched gains every design
+    runs every (path, T) of every scenario it runs, each scenario on its plants; the naive
+    (instantaneous) variants only the fault-free ones; the noise seeds are the same realisations
+    for every design (0-7 for the two checked designs, 0-1 for the others, 0 tuned); tuned runs
+    never use the training path or seed; the trackers have no paper-gains column."""
+    study = load_study()
+    axes = study.FULL
+    tuned = {(d.label, T): 1.0 for d in study.DESIGNS for T in axes["T"]}
+    grid = study.evaluation_grid(axes, tuned)
+    cases: dict = {}
+    for labels, spec in grid:
+        key = (labels["design"], labels["gains"], labels["scenario"])
+        cases.setdefault(key, set()).add((spec.path, spec.plant, spec.T, labels["seed"]))
+    for d in study.DESIGNS:
+        scenarios = [s for s, sc in study.SCENARIOS.items() if d.faulted or not sc.faults]
+        assert d.faulted == (d.feedforward != "instantaneous"), d.label
+        for s, sc in study.SCENARIOS.items():
+            got = cases.get((d.label, "matched", s), set())
+            if s not in scenarios:
+                assert not got, (d.label, s)
+                continue
+            n = axes["seeds"]["checked" if d.label in study.CHECKED else "matched"] if sc.seeded else None
+            seeds = range(n) if n else ("",)
+            assert got == {(p, pl, T, seed) for p in axes["paths"] for pl in sc.plants for T in axes["T"]
+                           for seed in seeds}, (d.label, s)
+            if d.tuned:
+                got = cases[(d.label, "tuned", s)]
+                assert {p for p, *_ in got} == set(axes["paths"]) - {study.TRAINING["path"]}
+                assert {seed for *_, seed in got} == ({0} if sc.seeded else {""})
+        if d.controller in ("pure_pursuit", "rear_wheel", "lqr", "mpc"):
+            assert not any(k[0] == d.label and k[1] == "paper" for k in cases), d.label
