@@ -239,7 +239,7 @@ def read_rows(path: Path) -> list[dict]:
     for r in rows:
         r["T"] = float(r["T"])
         for key in ("max_position_error_true", "final_position_error_true", "settling_time_s",
-                    "max_position_error_after_transient", "effort", "sat_time_s"):
+                    "max_position_error_after_transient", "effort", "sat_time_s", "max_model_step_error"):
             r[key] = float(r[key]) if r.get(key) not in (None, "", "None") else math.nan
     return rows
 
@@ -285,31 +285,41 @@ def tables(rows: list[dict]) -> str:
     return "\n".join(out) + "\n"
 
 
-def transients(rows: list[dict]) -> str:
-    """The initial-error scenario on MuJoCo at matched gains: peak, settling, end error, effort, saturation."""
+def design_path_table(rows: list[dict], scenario: str, title: str, show: Callable[[dict], str]) -> str:
+    """A table on MuJoCo at matched gains in `scenario`: a row per (design, path), a column per T,
+    each cell `show(run row)` ("failed" for a failed run)."""
     g = groups(rows)
-    out = ["\n**initial error (0.05 m, -0.05 m, 0.1 rad), mujoco, matched gains**: peak [mm] / settling time to "
-           "1 cm [s] / error after the transient (t >= 10 s) [mm] / effort [m^2/s] / saturation [s]\n",
-           "| design | path | " + " | ".join(f"T = {T:g} s" for T in sorted({r['T'] for r in rows})) + " |",
-           "|---|---" + "|---" * len({r["T"] for r in rows}) + "|"]
+    Ts = sorted({r["T"] for r in rows})
+    out = [f"\n{title}\n", "| design | path | " + " | ".join(f"T = {T:g} s" for T in Ts) + " |",
+           "|---|---" + "|---" * len(Ts) + "|"]
     for d in dict.fromkeys(r["design"] for r in rows):
         for path in dict.fromkeys(r["path"] for r in rows):
             cells = []
-            for T in sorted({r["T"] for r in rows}):
-                rs = g.get((d, "matched", "initial_error", "mujoco", path, T))
-                if not rs:
-                    cells.append("")
-                    continue
-                r = rs[0]
-                if r["failure"]:
-                    cells.append("failed")
-                    continue
-                st = r["settling_time_s"]
-                cells.append(f"{fmt(r['max_position_error_true'])} / {'never' if math.isnan(st) else f'{st:.3g}'} / "
-                             f"{fmt(r['max_position_error_after_transient'])} / {r['effort']:.3g} / {r['sat_time_s']:.3g}")
+            for T in Ts:
+                rs = g.get((d, "matched", scenario, "mujoco", path, T))
+                cells.append("" if not rs else "failed" if rs[0]["failure"] else show(rs[0]))
             if any(cells):
                 out.append(f"| {d} | {path} | " + " | ".join(cells) + " |")
     return "\n".join(out) + "\n"
+
+
+def transients(rows: list[dict]) -> str:
+    """The initial-error scenario on MuJoCo at matched gains: peak, settling, end error, effort, saturation."""
+    def show(r: dict) -> str:
+        st = r["settling_time_s"]
+        return (f"{fmt(r['max_position_error_true'])} / {'never' if math.isnan(st) else f'{st:.3g}'} / "
+                f"{fmt(r['max_position_error_after_transient'])} / {r['effort']:.3g} / {r['sat_time_s']:.3g}")
+
+    return design_path_table(rows, "initial_error", "**initial error (0.05 m, -0.05 m, 0.1 rad), mujoco, matched "
+                             "gains**: peak [mm] / settling time to 1 cm [s] / error after the transient (t >= 10 s) "
+                             "[mm] / effort [m^2/s] / saturation [s]", show)
+
+
+def departures(rows: list[dict]) -> str:
+    """How far the MuJoCo robot departs from eq. 6 within one hold (max_model_step_error), from zero error."""
+    return design_path_table(rows, "zero_error", "**the plant's departure from the exact model within one hold, "
+                             "mujoco, matched gains, zero error**: max_model_step_error [mm]",
+                             lambda r: fmt(r["max_model_step_error"]))
 
 
 def best_designs(rows: list[dict]) -> tuple[str, list[dict]]:
@@ -494,7 +504,7 @@ def report(csv_path: Path, name: Callable[[str], Path], formats: tuple[str, ...]
     name(base) is each file's path."""
     rows = read_rows(csv_path)
     best, _ = best_designs(rows)
-    name("results.md").write_text("# Sampling-period study\n" + best + transients(rows) + tables(rows))
+    name("results.md").write_text("# Sampling-period study\n" + best + transients(rows) + departures(rows) + tables(rows))
     name("targets.md").write_text(targets_md(rows))
     plot(rows, name, formats)
 

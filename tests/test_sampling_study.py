@@ -87,7 +87,7 @@ def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scena
         rows = list(csv.DictReader(fh))
     for col in ("design", "feedforward", "gains", "lambda", "scenario", "seed", "controller", "plant", "path", "T",
                 "max_position_error_true", "settling_time_s", "max_position_error_after_transient",
-                "final_position_error_true", "effort", "sat_time_s", "switches", "failure"):
+                "final_position_error_true", "effort", "sat_time_s", "max_model_step_error", "switches", "failure"):
         assert col in rows[0], col
     q = study.QUICK
     assert {r["design"] for r in rows} == set(q["designs"])
@@ -107,6 +107,11 @@ def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scena
     assert all(r["failure"] == "" for r in rows if r["design"] != "exact")
     md = (tmp_path / "results.md").read_text()
     assert "Best design per (path, T, scenario)" in md and "| exact_point | matched |" in md
+    # the plant's departure from eq. 6 within one hold, the CSV's value in its table (one T: one column)
+    departures = md.split("departure from the exact model within one hold")[1].split("\n\n**")[0]
+    for r in rows:
+        if (r["design"], r["gains"], r["scenario"], r["plant"]) == ("exact_point", "matched", "zero_error", "mujoco"):
+            assert f"| exact_point | {r['path']} | {study.fmt(float(r['max_model_step_error']))} |" in departures
     assert "| within 1.2x of the best baseline" in (tmp_path / "targets.md").read_text()
     for path in q["paths"]:
         assert (tmp_path / f"error_vs_T_{path}.png").stat().st_size > 10_000
