@@ -14,7 +14,8 @@ only folders it can prove it wrote:
   (complete = false) names the writing process; that folder is the claim on the target: a second
   writer of the same target while the first is alive is refused with one line. A temporary whose
   writer is dead (killed, SIGKILL, power cut) is removed by the next writer into that folder
-  (`remove_abandoned`); nothing else is ever removed.
+  (`remove_abandoned`), and so is one cut short before its marker, if it holds nothing else;
+  nothing else is ever removed.
 - The finished folder replaces the target by rename-aside then rename-in, under a lock on the
   parent folder, with Ctrl-C and SIGTERM held off between the two renames (`safe_replace`).
 
@@ -326,7 +327,12 @@ def owner_alive(marker: dict) -> bool:
 def remove_abandoned(folder: Path) -> list[Path]:
     """Remove the temporaries in `folder` that dwmr wrote and whose writer is dead; put back a run
     set aside by a replacement that was killed between its two renames. Returns what it removed.
-    Call with parent_lock(folder) held."""
+    Call with parent_lock(folder) held.
+
+    A temporary without a marker is a claim cut short between its mkdir and its marker (SIGKILL,
+    or a signal taken by another thread of the writer): `claim` makes both under the same lock,
+    so under that lock its writer is dead. It is removed only if it holds nothing but the marker's
+    partial file: then nothing in it can be anyone else's."""
     removed = []
     try:
         entries = list(Path(folder).iterdir())
@@ -336,7 +342,12 @@ def remove_abandoned(folder: Path) -> list[Path]:
         if not (p.name.startswith((TEMP_PREFIX, ASIDE_PREFIX)) and p.is_dir() and not p.is_symlink()):
             continue
         marker = read_marker(p)
-        if marker is None or owner_alive(marker):
+        if marker is None:
+            if p.name.startswith(TEMP_PREFIX) and _cut_short(p):
+                shutil.rmtree(p, ignore_errors=True)
+                removed.append(p)
+            continue
+        if owner_alive(marker):
             continue
         if p.name.startswith(ASIDE_PREFIX):  # a finished run: put it back if its place is empty
             target = p.parent / str(marker.get("name", ""))
@@ -348,6 +359,14 @@ def remove_abandoned(folder: Path) -> list[Path]:
         shutil.rmtree(p, ignore_errors=True)
         removed.append(p)
     return removed
+
+
+def _cut_short(p: Path) -> bool:
+    """Whether the folder holds nothing, or only the partial marker `_write_marker` writes first."""
+    try:
+        return {e.name for e in p.iterdir()} <= {MARKER + ".part"} and not (p / (MARKER + ".part")).is_symlink()
+    except OSError:
+        return False
 
 
 def _write_marker(folder: Path, marker: dict) -> None:

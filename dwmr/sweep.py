@@ -256,7 +256,15 @@ def _worker_init(parent: int) -> None:
             if os.getppid() != parent:
                 os._exit(1)
 
-    threading.Thread(target=watchdog, daemon=True, name="dwmr-parent-watchdog").start()
+    # the thread starts with SIGINT and SIGTERM blocked (a thread inherits its creator's mask), so
+    # that a SIGTERM reaches the main thread, where rundir holds it off while a claim is half made
+    held = {signal.SIGINT, signal.SIGTERM}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, held) if hasattr(signal, "pthread_sigmask") else None
+    try:
+        threading.Thread(target=watchdog, daemon=True, name="dwmr-parent-watchdog").start()
+    finally:
+        if old is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _run_processes(jobs, index, workers, address):

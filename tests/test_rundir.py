@@ -172,6 +172,27 @@ def test_a_killed_writers_temporary_is_removed_by_the_next_run_into_that_folder(
     assert not stale.exists() and (mine / "data.txt").read_text() == "mine"
 
 
+def test_a_claim_cut_short_before_its_marker_is_removed_and_nothing_that_holds_more(cwd, capsys):
+    """A writer killed between the mkdir of its temporary and its marker (both under the folder's
+    lock) leaves it empty or holding only the partial marker: the next run into the folder removes
+    it. A marker-less look-alike holding anything else, or a set-aside folder without a marker,
+    is left alone."""
+    empty = cwd / (rundir.TEMP_PREFIX + "0" * 16)
+    empty.mkdir()
+    partial = cwd / (rundir.TEMP_PREFIX + "1" * 16)
+    partial.mkdir()
+    (partial / (rundir.MARKER + ".part")).write_text('{"format": "dwmr-r')
+    holds = cwd / (rundir.TEMP_PREFIX + "2" * 16)
+    holds.mkdir()
+    (holds / (rundir.MARKER + ".part")).write_text("{}")
+    (holds / "notes.txt").write_text("mine")
+    aside = cwd / (rundir.ASIDE_PREFIX + "3" * 16)
+    aside.mkdir()
+    assert run_cli(capsys, "--out", "o")[0] == 0
+    assert not empty.exists() and not partial.exists()
+    assert (holds / "notes.txt").read_text() == "mine" and aside.is_dir()
+
+
 def test_run_folders_respect_the_umask(cwd, capsys):
     old = os.umask(0o022)
     try:

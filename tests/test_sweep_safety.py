@@ -52,6 +52,27 @@ def test_a_sweep_removes_only_its_own_abandoned_temporaries(tmp_path):
     assert live.exists() and (users / "thesis.tex").read_text() == "x" and lookalike.exists()
 
 
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="reads /proc")
+def test_a_workers_watchdog_thread_blocks_the_stop_signals_and_its_main_thread_does_not():
+    """A SIGTERM to a worker must reach its main thread, where rundir holds it off while a claim is
+    half made: the watchdog thread _worker_init starts has SIGINT and SIGTERM blocked (its
+    SigBlk mask in /proc), the main thread's mask is as before."""
+    code = textwrap.dedent("""
+        import os, threading
+        from dwmr.sweep import _worker_init
+        _worker_init(os.getppid())
+        def blocked(tid):
+            line = next(l for l in open(f"/proc/self/task/{tid}/status") if l.startswith("SigBlk:"))
+            mask = int(line.split()[1], 16)
+            return [s for s in (2, 15) if mask >> (s - 1) & 1]
+        watchdog = next(t for t in threading.enumerate() if t.name == "dwmr-parent-watchdog")
+        print(blocked(watchdog.native_id), blocked(threading.main_thread().native_id))
+    """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split("\n")[0] == "[2, 15] []"
+
+
 def test_a_second_sweep_on_one_folder_is_refused_in_one_line(tmp_path):
     sweep(specs(1), tmp_path, workers=1, progress=False)
     before = sorted(p.name for p in tmp_path.iterdir())
