@@ -164,23 +164,74 @@ def test_steady_speed_solves_the_stribeck_balance():
     assert steady_speed(-2.0, mot) == -steady_speed(2.0, mot)
 
 
-def test_the_plant_writes_the_same_levels_as_the_reference_hook():
+@pytest.mark.parametrize("scales", [(1.0, 1.0), (1.3, 0.8)])
+def test_the_plant_writes_the_same_levels_as_the_reference_hook(scales):
     """MujocoPlant inlines StribeckFriction: held one tick at a time (T = 1 ms) through a start
     from rest and a stop, the level it wrote for each wheel equals the reference's level at the
-    speed before that tick."""
-    plant = MujocoPlant(0.001)
+    speed before that tick, with both gearboxes alike and with each its own (right x 1.3, left
+    x 0.8 of the nominal friction)."""
+    params = ModelParams(friction_scale_right=scales[0], friction_scale_left=scales[1])
+    plant = MujocoPlant(0.001, params=params)
     m, d = plant.model, plant.data
-    ref = StribeckFriction(m, plant.physics.wheel_dof, plant.params.motor)
+    ref = StribeckFriction(m, plant.physics.wheel_dof, params.wheel_motors)
     plant.reset(np.zeros(3))
-    seen = set()
+    seen = [set(), set()]
     for k in range(1500):
         u1 = 0.01 if k < 800 else 0.0
         before = (float(d.qvel[plant.physics.wheel_dof[0]]), float(d.qvel[plant.physics.wheel_dof[1]]))
         plant.hold(u1, 0.02)
-        for dof, w in zip(plant.physics.wheel_dof, before):
-            assert m.dof_frictionloss[dof] == ref.level(w)
-            seen.add(round(ref.level(w), 3))
-    assert len(seen) > 5  # the levels between tau_c and tau_s were visited
+        for i, (dof, w) in enumerate(zip(plant.physics.wheel_dof, before)):
+            assert m.dof_frictionloss[dof] == ref.level(w, i)
+            seen[i].add(round(ref.level(w, i), 3))
+    for i, s in enumerate(scales):  # the levels between each wheel's tau_c and tau_s were visited
+        assert len(seen[i]) > 5
+        assert min(seen[i]) == round(s * MOTOR.coulomb, 3) and max(seen[i]) <= round(s * MOTOR.static, 3)
+
+
+def test_each_gearbox_has_its_own_friction():
+    """friction_scale_right / _left scale one gearbox's Coulomb, breakaway and viscous levels:
+    the compiled joints carry them, and on the robot at rest the same voltage ramp on both
+    motors breaks the weaker gearbox's wheel away at its own breakaway torque (5 %, the issue's
+    bound) while the stronger one, with 2 times its breakaway level, still holds. (After that the
+    moving chassis drags the held wheel through its contact, so its own breakaway is measured
+    on the stand, test_breakaway_at_the_static_level.)"""
+    params = ModelParams(friction_scale_right=1.4, friction_scale_left=0.7)
+    right, left = params.wheel_motors
+    assert (right.coulomb, right.static, right.viscous) == pytest.approx(
+        (1.4 * MOTOR.coulomb, 1.4 * MOTOR.static, 1.4 * MOTOR.viscous), rel=1e-15)
+    assert (left.coulomb, left.static, left.viscous) == pytest.approx(
+        (0.7 * MOTOR.coulomb, 0.7 * MOTOR.static, 0.7 * MOTOR.viscous), rel=1e-15)
+    assert right.stribeck_speed == left.stribeck_speed == MOTOR.stribeck_speed
+    assert ModelParams().wheel_motors == (MOTOR, MOTOR)
+    plant = MujocoPlant(0.5, params=params)
+    m, d = plant.model, plant.data
+    dofs = plant.physics.wheel_dof
+    np.testing.assert_allclose(m.dof_damping[list(dofs)], [right.viscous, left.viscous], rtol=1e-15)
+    compiled = compile_model(params)  # the levels as compiled, before the plant rewrites them
+    np.testing.assert_allclose(compiled.dof_frictionloss[list(dofs)], [right.coulomb, left.coulomb], rtol=1e-15)
+    plant.reset(np.zeros(3))
+    friction = plant.friction
+    k_v = MOTOR.torque_gain  # stall torque per volt at the wheel (no back-EMF at rest)
+    rate = 0.5  # V/s on both motors: 0.0043 N m/s at the wheel
+    for k in range(round(1.5 * left.static / (k_v * rate) / m.opt.timestep)):
+        v = rate * k * m.opt.timestep
+        plant.physics.set_voltages(v, v)
+        friction.apply(d)
+        mujoco.mj_step(m, d)
+        if abs(d.qvel[dofs[1]]) > 1e-3 * MOTOR.stribeck_speed:
+            break
+    else:
+        pytest.fail("the left wheel never broke away")
+    assert k_v * v == pytest.approx(left.static, rel=0.05)
+    assert abs(d.qvel[dofs[0]]) < 1e-3 * MOTOR.stribeck_speed
+
+
+@pytest.mark.parametrize("value", [-0.1, 5.5, math.nan, True])
+def test_bad_friction_scales_are_rejected_by_name(value):
+    for name in ("friction_scale_right", "friction_scale_left"):
+        with pytest.raises(ValueError, match=name) as e:
+            ModelParams(**{name: value})
+        assert "\n" not in str(e.value) and "[0, 5]" in str(e.value)
 
 
 def test_the_plant_at_rest_does_not_drift():

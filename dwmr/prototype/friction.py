@@ -27,6 +27,7 @@ same levels.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import mujoco
 
@@ -39,25 +40,30 @@ MUJOCO_DEFAULT_SOLIMP = (0.9, 0.95, 0.001)
 
 
 class StribeckFriction:
-    """Writes each of `dofs`' frictionloss from its speed: call `apply(data)` before `mj_step`."""
+    """Writes each of `dofs`' frictionloss from its speed: call `apply(data)` before `mj_step`.
 
-    def __init__(self, model: mujoco.MjModel, dofs: tuple[int, ...], motor: MotorParams):
+    motors: one MotorParams per DOF (its gearbox's levels), or one for all of them."""
+
+    def __init__(self, model: mujoco.MjModel, dofs: tuple[int, ...], motors: MotorParams | Sequence[MotorParams]):
         self.model = model
         self.dofs = tuple(int(i) for i in dofs)
-        self.motor = motor
-        # what the kernel's inlined copy reads, in its operation order (same floats)
-        self.coulomb = motor.coulomb
-        self.drop = motor.breakaway - motor.coulomb
-        self.inv_speed = 1.0 / motor.stribeck_speed
-        self.cutoff_speed = STRIBECK_CUTOFF * motor.stribeck_speed
+        self.motors = (motors,) * len(self.dofs) if isinstance(motors, MotorParams) else tuple(motors)
+        if len(self.motors) != len(self.dofs):
+            raise ValueError(f"motors must be one MotorParams or one per DOF ({len(self.dofs)}), got {len(self.motors)}")
+        # what the kernel's inlined copy reads, per DOF, in its operation order (same floats)
+        self.coulomb = tuple(m.coulomb for m in self.motors)
+        self.drop = tuple(m.breakaway - m.coulomb for m in self.motors)
+        self.inv_speed = tuple(1.0 / m.stribeck_speed for m in self.motors)
+        self.cutoff_speed = tuple(STRIBECK_CUTOFF * m.stribeck_speed for m in self.motors)
 
-    def level(self, omega: float) -> float:
-        """The level written for joint speed omega (rad/s): F(omega), tau_c beyond the cutoff."""
-        if not -self.cutoff_speed < omega < self.cutoff_speed:
-            return self.coulomb
-        x = omega * self.inv_speed
-        return self.coulomb + self.drop * math.exp(-x * x)
+    def level(self, omega: float, i: int = 0) -> float:
+        """The level written for DOF number i (of `dofs`) at joint speed omega (rad/s): F(omega),
+        tau_c beyond the cutoff."""
+        if not -self.cutoff_speed[i] < omega < self.cutoff_speed[i]:
+            return self.coulomb[i]
+        x = omega * self.inv_speed[i]
+        return self.coulomb[i] + self.drop[i] * math.exp(-x * x)
 
     def apply(self, data: mujoco.MjData) -> None:
-        for i in self.dofs:
-            self.model.dof_frictionloss[i] = self.level(float(data.qvel[i]))
+        for i, dof in enumerate(self.dofs):
+            self.model.dof_frictionloss[dof] = self.level(float(data.qvel[dof]), i)

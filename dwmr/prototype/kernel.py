@@ -140,11 +140,12 @@ def run_ticks(
     if stick:
         qv, floss = memoryview(d.qvel), memoryview(m.dof_frictionloss)
         dvr, dvl = friction.dofs
-        fc, drop, ivs = friction.coulomb, friction.drop, friction.inv_speed
-        vcut, exp = friction.cutoff_speed, math.exp
+        (fc_r, fc_l), (drop_r, drop_l) = friction.coulomb, friction.drop
+        (ivs_r, ivs_l), (vcut_r, vcut_l) = friction.inv_speed, friction.cutoff_speed
+        exp = math.exp
         # whether a wheel's level differs from Coulomb (it is rewritten only while it does)
-        hot_r = floss[dvr] != fc
-        hot_l = floss[dvl] != fc
+        hot_r = floss[dvr] != fc_r
+        hot_l = floss[dvl] != fc_l
     qr, ql = wheel_qpos
     cr_i, cl_i = motor_ctrl
     floor, cos, sin = math.floor, math.cos, math.sin
@@ -212,20 +213,20 @@ def run_ticks(
             ctrl[cl_i] = vl
             if stick:  # StribeckFriction.apply: each wheel's level from its speed
                 w = qv[dvr]
-                if -vcut < w < vcut:
-                    x = w * ivs
-                    floss[dvr] = fc + drop * exp(-x * x)
+                if -vcut_r < w < vcut_r:
+                    x = w * ivs_r
+                    floss[dvr] = fc_r + drop_r * exp(-x * x)
                     hot_r = True
                 elif hot_r:
-                    floss[dvr] = fc
+                    floss[dvr] = fc_r
                     hot_r = False
                 w = qv[dvl]
-                if -vcut < w < vcut:
-                    x = w * ivs
-                    floss[dvl] = fc + drop * exp(-x * x)
+                if -vcut_l < w < vcut_l:
+                    x = w * ivs_l
+                    floss[dvl] = fc_l + drop_l * exp(-x * x)
                     hot_l = True
                 elif hot_l:
-                    floss[dvl] = fc
+                    floss[dvl] = fc_l
                     hot_l = False
             step(m, d)
             sum_vr += vr

@@ -15,7 +15,7 @@ import mujoco  # dm_control and mujoco pick an OpenGL backend on import: dwmr/__
 from dm_control import mjcf
 
 from dwmr.prototype.friction import FRICTION_SOLIMP, MUJOCO_DEFAULT_SOLIMP
-from dwmr.prototype.motor import MotorParams, _non_negative, _positive
+from dwmr.prototype.motor import MotorParams, _non_negative, _positive, scaled_friction
 from dwmr.robot_geometry import NOMINAL, ROBOT_XML
 
 MODELS_DIR = ROBOT_XML.parent
@@ -41,7 +41,11 @@ class ModelParams:
     payload_mass, payload_pos: an extra 0.1 m box fixed to the chassis (body frame, m).
     floor_friction: sliding friction coefficient of the wheel/floor contacts.
     motor: the simulated motors (constants and gearbox friction: Coulomb, breakaway, Stribeck
-        speed, viscous), the same for both wheels; each wheel's friction follows its own speed.
+        speed, viscous); each wheel's friction follows its own speed.
+    friction_scale_right, friction_scale_left: each gearbox's friction (Coulomb, breakaway and
+        viscous levels) as a multiple of `motor`'s, [0, 5]; 1 (the default): both gearboxes as
+        `motor` says. Two gearboxes of one type differ; the controller's feed-forward does not
+        know by how much (it uses `InnerLoopParams.motor` for both).
     timestep: physics timestep, s.
     """
 
@@ -54,6 +58,8 @@ class ModelParams:
     payload_pos: tuple[float, float, float] = (0.10, 0.0, 0.17)
     floor_friction: float = 1.0
     motor: MotorParams = field(default_factory=MotorParams)
+    friction_scale_right: float = 1.0
+    friction_scale_left: float = 1.0
     timestep: float = 0.001
 
     def __post_init__(self) -> None:
@@ -74,6 +80,10 @@ class ModelParams:
         _positive("floor_friction", self.floor_friction, "(coefficient)")
         if not isinstance(self.motor, MotorParams):
             raise ValueError(f"motor must be a MotorParams, got {type(self.motor).__name__}")
+        for name in ("friction_scale_right", "friction_scale_left"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not (isinstance(v, (int, float)) and 0 <= v <= 5):
+                raise ValueError(f"{name} must be in [0, 5] (a multiple of motor's friction), got {v!r}")
         _positive("timestep", self.timestep, "s")
         if not self.timestep <= 0.01:
             raise ValueError(f"timestep must be in (0, 0.01] s, got {self.timestep}")
@@ -84,6 +94,12 @@ class ModelParams:
         r = self.wheel_radius
         return (r if self.wheel_radius_right is None else float(self.wheel_radius_right),
                 r if self.wheel_radius_left is None else float(self.wheel_radius_left))
+
+    @property
+    def wheel_motors(self) -> tuple[MotorParams, MotorParams]:
+        """(right, left) motors with each gearbox's friction scaled (`scaled_friction`)."""
+        return (scaled_friction(self.motor, self.friction_scale_right),
+                scaled_friction(self.motor, self.friction_scale_left))
 
     def as_dict(self) -> dict:
         d = asdict(self)
@@ -126,6 +142,11 @@ def build_mjcf(params: ModelParams = ModelParams()) -> mjcf.RootElement:
     jdef.frictionloss = m.coulomb  # the kinetic level; the plant writes F(omega) per tick
     jdef.solimpfriction = list(FRICTION_SOLIMP if m.sticks else MUJOCO_DEFAULT_SOLIMP)
     jdef.armature = m.armature
+    for side, wheel in zip(("right", "left"), p.wheel_motors):
+        if wheel is not m:  # a gearbox unlike its twin: its joint's own levels over the class's
+            joint = root.find("joint", f"{side}_wheel")
+            joint.damping = wheel.viscous
+            joint.frictionloss = wheel.coulomb
     gdef = root.default.find("default", "dwmr").general
     gdef.gear = [m.gear]
     gdef.gainprm = [m.gainprm]

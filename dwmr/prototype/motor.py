@@ -120,6 +120,16 @@ def identified(true: MotorParams, ratio: float = IDENTIFIED_RATIO) -> MotorParam
     return replace(true, coulomb=ratio * true.coulomb, viscous=ratio * true.viscous, static=None)
 
 
+def scaled_friction(motor: MotorParams, scale: float) -> MotorParams:
+    """`motor` with its gearbox friction (Coulomb, breakaway, viscous) times `scale`: one gearbox
+    of a pair that differs from its twin. The Stribeck speed and electrical constants stay;
+    `scale` 1 returns `motor` itself."""
+    if scale == 1.0:
+        return motor
+    return replace(motor, coulomb=scale * motor.coulomb, viscous=scale * motor.viscous,
+                   static=None if motor.static is None else scale * motor.static)
+
+
 def stribeck_level(omega: float, motor: MotorParams) -> float:
     """F(omega) = tau_c + (tau_s - tau_c) exp(-(omega / omega_s)^2): the dry-friction level at wheel
     speed omega, N m (tau_s at rest, tau_c when sliding fast)."""

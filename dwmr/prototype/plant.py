@@ -93,8 +93,9 @@ class MujocoPlant:
         # counts with its nominal gear, r and l.
         self.constants = KernelConstants.of(loop, params.motor.gear, self.dt)
         # the gearboxes' breakaway and Stribeck curve, rewritten per tick (None: Coulomb only)
-        self.friction = (StribeckFriction(self.model, self.physics.wheel_dof, params.motor)
-                         if params.motor.sticks else None)
+        motors = params.wheel_motors
+        self.friction = (StribeckFriction(self.model, self.physics.wheel_dof, motors)
+                         if any(m.sticks for m in motors) else None)
         self._trace = TraceBuffer(self.n, trace_every, self.model.nq)
         self.reset(np.zeros(3))
 
