@@ -255,7 +255,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{r['steps']} steps per run, best of {args.repeats}; plant trace every {args.trace_every} tick(s)")
     print(f"raw mj_step      {r['raw']:10.0f} steps/s   (median {np.median(r['raw_all']):.0f})")
     print(f"full plant       {r['plant']:10.0f} steps/s   (median {np.median(r['plant_all']):.0f})")
-    print(f"ratio plant/raw  {r['ratio']:10.3f}        (target >= 0.75; median of adjacent pairs {r['pair_ratio']:.3f})")
+    print(f"ratio plant/raw  {r['ratio']:10.3f}        (target >= 0.77, issue 14; median of adjacent pairs {r['pair_ratio']:.3f})")
     c = recording_cost(args.paper_repeats)
     print(f"paper run        {c['simulate_s']:10.3f} s        ({c['simulated_s']:.1f} s simulated: "
           f"{c['realtime']:.0f} x real time; target >= 40)")

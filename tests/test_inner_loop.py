@@ -142,7 +142,10 @@ REPLAY_FAULTS = {
 CALIBRATED = {"calibrated_radius_right": 0.0651, "calibrated_radius_left": 0.0648, "calibrated_separation": 0.2891}
 REPLAY_CASES = {**{name: (f, {}) for name, f in REPLAY_FAULTS.items()},
                 "calibrated odometry": ({}, CALIBRATED),
-                "calibrated odometry, noisy encoders": ({"encoder_noise_counts": 2.0, "seed": 4}, CALIBRATED)}
+                "calibrated odometry, noisy encoders": ({"encoder_noise_counts": 2.0, "seed": 4}, CALIBRATED),
+                # the D term on the measured speed (0.002 V s^2/rad: 0.08 V per count of the
+                # estimate's dither) and an integral band the steps leave
+                "derivative and integral band": ({}, {"kd": 0.002, "integral_band": 2.0})}
 
 
 def test_odometry_with_unequal_radii_integrates_the_exact_arc():

@@ -186,6 +186,37 @@ def test_leaving_the_floor_raises_plant_failure():
         plant.hold(0.1, 0.0)
 
 
+@pytest.mark.parametrize("axis", [(1.0, 0.0), (0.6, 0.8)])
+def test_a_tilted_chassis_raises_plant_failure_at_its_first_row(axis):
+    """The health check's tilt limit (TILT_LIMIT, 0.05 rad, about any horizontal axis) on
+    synthetic rows at rest height: 0.049 rad passes, 0.051 rad at row 3 fails naming its time and
+    tilt; a yaw of any size is not a tilt."""
+    from dwmr.prototype.physics import TILT_LIMIT
+
+    physics = MujocoPlant(0.5).physics
+
+    def rows(tilts, yaw=0.0):
+        q = np.zeros((len(tilts), 7))
+        q[:, 2] = physics.rest_z
+        for k, a in enumerate(tilts):  # a tilt a about (ax, ay, 0), then the yaw about z
+            ax, ay = axis
+            tilt = np.array([math.cos(a / 2), ax * math.sin(a / 2), ay * math.sin(a / 2), 0.0])
+            z = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+            w1, x1, y1, z1 = z
+            w2, x2, y2, z2 = tilt
+            q[k, 3:7] = [w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                         w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2]
+        return q
+
+    t = 0.001 * np.arange(1, 6)
+    v = np.zeros((5, 2))
+    physics.check(rows([0.0, 0.02, 0.049, 0.049, 0.0], yaw=2.5), v, t, 0.0, 0.005)
+    assert 0.049 < TILT_LIMIT < 0.051
+    with pytest.raises(PlantFailure, match=r"left the floor at t = 0\.004 s .*tilt 0\.051 rad") as e:
+        physics.check(rows([0.0, 0.02, 0.049, 0.051, 0.3], yaw=-1.0), v, t, 0.0, 0.005)
+    assert "\n" not in str(e.value)
+
+
 def test_bad_commands_and_poses_are_rejected():
     plant = MujocoPlant(0.5)
     with pytest.raises(ValueError, match="pose"):

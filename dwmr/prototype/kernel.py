@@ -96,15 +96,24 @@ class LoopState:
 
 
 class TraceBuffer:
-    """Room for one sample's true motion: qpos rows and commanded voltages every `every` ticks."""
+    """Room for one sample's true motion: every `every` ticks a row of the qpos (nq values) and
+    the two commanded voltages, written through a flat memoryview (a slice copy for the qpos,
+    ~1/3 of a numpy row store; a float store for each voltage, ~1/2 of numpy's)."""
 
     def __init__(self, ticks: int, every: int, nq: int):
         self.every = every
+        self.nq = nq
         self.rows = -(-ticks // every)
-        self.q = np.empty((self.rows, nq))
-        self.qflat = memoryview(self.q.reshape(-1))
-        self.v_r = [0.0] * self.rows  # lists: a list store is ~5x cheaper than numpy's
-        self.v_l = [0.0] * self.rows
+        self.buf = np.empty((self.rows, nq + 2))
+        self.flat = memoryview(self.buf.reshape(-1))
+
+    def q(self, rows: int) -> np.ndarray:
+        """The first `rows` rows' qpos (a view)."""
+        return self.buf[:rows, :self.nq]
+
+    def voltages(self, rows: int) -> np.ndarray:
+        """The first `rows` rows' (right, left) commanded voltages (a view)."""
+        return self.buf[:rows, self.nq:]
 
 
 @dataclass(frozen=True)
@@ -142,6 +151,7 @@ def run_ticks(
         dvr, dvl = friction.dofs
         (fc_r, fc_l), (drop_r, drop_l) = friction.coulomb, friction.drop
         (ivs_r, ivs_l), (vcut_r, vcut_l) = friction.inv_speed, friction.cutoff_speed
+        nvcut_r, nvcut_l = -vcut_r, -vcut_l
         exp = math.exp
         # whether a wheel's level differs from Coulomb (it is rewritten only while it does)
         hot_r = floss[dvr] != fc_r
@@ -154,6 +164,8 @@ def run_ticks(
     vmax = c.vmax
     vmin = -vmax
     band = c.band
+    nband = -band
+    derivative = kd_dt != 0.0  # without it the D term and its memory are skipped (x - 0 == x)
     ks, ksd, kth, kthd = c.ks, c.ksd, c.kth, c.kthd
     enc = encoders is not None
     if enc:
@@ -165,8 +177,7 @@ def run_ticks(
     wr, wl = s.wr, s.wl
     ox, oy, oth = s.ox, s.oy, s.oth
     every = trace.every
-    qflat, vbuf_r, vbuf_l = trace.qflat, trace.v_r, trace.v_l
-    nq = m.nq
+    flat, nq = trace.flat, trace.nq
     off = 0
     sum_vr = sum_vl = 0.0
     nsat = 0
@@ -178,9 +189,11 @@ def run_ticks(
             # PID + feed-forward, conditional-integration anti-windup, saturation
             sat = False
             er = sp_r - wr
-            ir_new = ir + kidt * er if -band < er < band else ir
-            vr = ff_r + kp * er + ir_new - kd_dt * (wr - pwr)
-            pwr = wr
+            ir_new = ir + kidt * er if nband < er < band else ir
+            vr = ff_r + kp * er + ir_new
+            if derivative:
+                vr -= kd_dt * (wr - pwr)
+                pwr = wr
             if vr > vmax:
                 vr = vmax
                 sat = True
@@ -194,9 +207,11 @@ def run_ticks(
             else:
                 ir = ir_new
             el = sp_l - wl
-            il_new = il + kidt * el if -band < el < band else il
-            vl = ff_l + kp * el + il_new - kd_dt * (wl - pwl)
-            pwl = wl
+            il_new = il + kidt * el if nband < el < band else il
+            vl = ff_l + kp * el + il_new
+            if derivative:
+                vl -= kd_dt * (wl - pwl)
+                pwl = wl
             if vl > vmax:
                 vl = vmax
                 sat = True
@@ -213,7 +228,7 @@ def run_ticks(
             ctrl[cl_i] = vl
             if stick:  # StribeckFriction.apply: each wheel's level from its speed
                 w = qv[dvr]
-                if -vcut_r < w < vcut_r:
+                if nvcut_r < w < vcut_r:
                     x = w * ivs_r
                     floss[dvr] = fc_r + drop_r * exp(-x * x)
                     hot_r = True
@@ -221,7 +236,7 @@ def run_ticks(
                     floss[dvr] = fc_r
                     hot_r = False
                 w = qv[dvl]
-                if -vcut_l < w < vcut_l:
+                if nvcut_l < w < vcut_l:
                     x = w * ivs_l
                     floss[dvl] = fc_l + drop_l * exp(-x * x)
                     hot_l = True
@@ -236,10 +251,11 @@ def run_ticks(
             cnt += 1
             if cnt == every:
                 cnt = 0
-                qflat[off:off + nq] = qp  # memoryview slice copy: ~1/3 of a numpy row store
+                flat[off:off + nq] = qp
                 off += nq
-                vbuf_r[row] = vr
-                vbuf_l[row] = vl
+                flat[off] = vr
+                flat[off + 1] = vl
+                off += 2
                 row += 1
             # encoders: quantised motor-shaft angle of the new state
             if enc:

@@ -25,6 +25,7 @@ from dwmr.prototype.model import ModelParams, build_mjcf
 # driving the axle height varies by micrometres (contact penetration ~0.1 mm).
 LIFT_LIMIT = 0.005  # m
 TILT_LIMIT = 0.05  # rad
+COS_TILT_LIMIT = math.cos(TILT_LIMIT)
 
 SETTLE_TIME = 1.0  # s of settling at construction to find the resting height and pitch
 
@@ -129,19 +130,20 @@ class RobotPhysics:
             # MuJoCo resets a diverged state silently; only its warning counters tell
             self._warn0 = self._warning_count()
             self._check_warnings(t0, t1, "hold")
-        finite = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
-        if not finite.all():
-            k = int(np.argmin(finite))
+        if not (np.isfinite(q).all() and np.isfinite(v).all()):
+            k = int(np.argmin(np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)))
             raise PlantFailure(f"non-finite simulator state at t = {t[k]:.3f} s")
         x, y = q[:, 4], q[:, 5]
         lift = q[:, 2] - self.rest_z
-        tilt = np.arccos(np.clip(1.0 - 2.0 * (x * x + y * y), -1.0, 1.0))
-        bad = (lift > LIFT_LIMIT) | (tilt > TILT_LIMIT)
+        # the tilt of the chassis' z axis: cos(tilt) = 1 - 2 (x^2 + y^2) of its quaternion
+        cos_tilt = 1.0 - 2.0 * (x * x + y * y)
+        bad = (lift > LIFT_LIMIT) | (cos_tilt < COS_TILT_LIMIT)
         if bad.any():
             k = int(np.argmax(bad))
+            tilt = math.acos(min(1.0, max(-1.0, float(cos_tilt[k]))))
             raise PlantFailure(
                 f"robot left the floor at t = {t[k]:.3f} s (axle {1000 * lift[k]:.1f} mm above rest, "
-                f"tilt {tilt[k]:.3f} rad; limits {1000 * LIFT_LIMIT:.0f} mm, {TILT_LIMIT} rad)"
+                f"tilt {tilt:.3f} rad; limits {1000 * LIFT_LIMIT:.0f} mm, {TILT_LIMIT} rad)"
             )
 
 

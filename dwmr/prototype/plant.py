@@ -181,8 +181,7 @@ class MujocoPlant:
     def _make_trace(self, t0: float, rows: int) -> np.ndarray:
         """The sample's trace rows, checked for health (PlantFailure naming the time)."""
         buf = self._trace
-        q = buf.q[:rows]
-        v = np.column_stack([buf.v_r[:rows], buf.v_l[:rows]])
+        q, v = buf.q(rows), buf.voltages(rows)
         t = t0 + self.dt * self.trace_every * np.arange(1, rows + 1)
         # t0 + T, not data.time: MuJoCo's reset of a diverged state zeroes it
         self.physics.check(q, v, t, t0, t0 + self.T)
