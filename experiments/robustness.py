@@ -12,7 +12,7 @@ eps = 0.05: the experiment of Section 5.2), column `design`. A seed draws the fa
 realisation: the encoder noise and missed counts, which wheel is larger and by how much within
 the level, the axle's sign, where the slip patch lies on the path, where the payload sits; every
 design meets the same realisations. Faults without a random side (floor friction, delay,
-battery sag, castor friction, stiction, compensation) run once per level.
+battery sag, castor friction, stiction, compensation, gearbox spread) run once per level.
 Writes DIR/runs (one run directory each), DIR/results.csv, DIR/summary.csv, DIR/results.md
 (median, 95th percentile and maximum true position error, failure rate) and DIR/fault_<name>.png.
 """
@@ -75,6 +75,9 @@ FAULTS: dict[str, tuple[str, list, Callable, bool]] = {
     # the feed-forward's friction as a fraction of the true (default 0.8; 1 = exact)
     "compensation": ("identified / true friction", [1.0, 0.5, 0.0, 1.5],
                      lambda v, p, rng: {"compensation_ratio": v}, False),
+    # two gearboxes unlike: right x (1 + s), left x (1 - s) (0 = alike)
+    "gearbox_spread": ("s: right x (1 + s), left x (1 - s)", [0.1, 0.3, 0.5],
+                       lambda v, p, rng: {"gearbox_spread": v}, False),
 }
 PAPER = "exact (paper)"  # the paper's design as printed; every other design at matched bandwidth
 MATCHED = ("exact_robust", "exact_point", "euler", "dfl, held", "kanayama, held", "pure_pursuit", "rear_wheel",

@@ -290,7 +290,25 @@ def test_friction_faults_reach_the_plant():
     np.testing.assert_array_equal(m.dof_solimp[-2:, :3], [FRICTION_SOLIMP] * 2)
 
 
+def test_the_gearbox_spread_fault_reaches_the_plant():
+    """Faults(gearbox_spread=s): right gearbox x (1 + s), left x (1 - s), on top of the model's
+    own scales; the feed-forward keeps its one identified value; the same plant as the model
+    option, hold for hold."""
+    plant = MujocoPlant(0.5, faults=Faults(gearbox_spread=0.3))
+    assert (plant.params.friction_scale_right, plant.params.friction_scale_left) == pytest.approx((1.3, 0.7), rel=1e-15)
+    assert plant.loop.motor == identified(MOTOR)
+    on_top = MujocoPlant(0.5, params=ModelParams(friction_scale_right=2.0), faults=Faults(gearbox_spread=0.5))
+    assert (on_top.params.friction_scale_right, on_top.params.friction_scale_left) == (3.0, 0.5)
+    same = MujocoPlant(0.5, params=ModelParams(friction_scale_right=1.3, friction_scale_left=0.7))
+    for p in (plant, same):
+        p.reset(np.zeros(3))
+    for u in [(0.05, 0.0), (0.0, 0.0), (0.02, 0.3)]:
+        np.testing.assert_array_equal(plant.hold(*u).trace, same.hold(*u).trace)
+
+
 @pytest.mark.parametrize("kwargs, name", [
+    ({"gearbox_spread": -0.1}, "gearbox_spread"),
+    ({"gearbox_spread": 0.95}, "gearbox_spread"),
     ({"stiction_ratio": 0.9}, "stiction_ratio"),
     ({"stiction_ratio": 6.0}, "stiction_ratio"),
     ({"stiction_ratio": math.nan}, "stiction_ratio"),

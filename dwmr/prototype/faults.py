@@ -30,6 +30,9 @@ gearbox friction (models/README.md: the friction model and its default values)
     compensation_ratio: the inner loop's feed-forward Coulomb and viscous levels as a fraction
         of the simulated gearboxes' true ones, [0, 2]; None: the InnerLoopParams' own identified
         values (0.8 of the nominal). 1 is exact compensation, 0 none, > 1 over-compensation.
+    gearbox_spread: two gearboxes unlike: the right one's Coulomb, breakaway and viscous levels
+        x (1 + s), the left one's x (1 - s) (multiplying ModelParams.friction_scale_right /
+        _left), [0, 0.9]; 0: alike. The feed-forward keeps one identified value for both.
     IDEALISED_FRICTION (both 1) is the friction of the model before stiction: it reproduces
     that model's numbers bit for bit (tested).
 load
@@ -97,6 +100,7 @@ class Faults:
     castor_friction: float = 0.0
     stiction_ratio: float | None = None
     compensation_ratio: float | None = None
+    gearbox_spread: float = 0.0
     payload_mass: float = 0.0
     payload_pos: tuple[float, float, float] = (0.10, 0.0, 0.17)
     delay_s: float = 0.0
@@ -128,6 +132,7 @@ class Faults:
             _in("stiction_ratio", self.stiction_ratio, 1.0, 5.0, "(breakaway / Coulomb) or None")
         if self.compensation_ratio is not None:
             _in("compensation_ratio", self.compensation_ratio, 0.0, 2.0, "(identified / true) or None")
+        _in("gearbox_spread", self.gearbox_spread, 0.0, 0.9, "(right x (1 + s), left x (1 - s))")
         _in("payload_mass", self.payload_mass, 0.0, 20.0, "kg")
         pp = self.payload_pos
         if isinstance(pp, (str, bytes)) or not hasattr(pp, "__len__") or len(pp) != 3:
@@ -195,6 +200,9 @@ class Faults:
             kw["floor_friction"] = self.floor_friction
         if self.stiction_ratio is not None:
             kw["motor"] = replace(params.motor, static=self.stiction_ratio * params.motor.coulomb)
+        if self.gearbox_spread != 0.0:
+            kw["friction_scale_right"] = params.friction_scale_right * (1.0 + self.gearbox_spread)
+            kw["friction_scale_left"] = params.friction_scale_left * (1.0 - self.gearbox_spread)
         if self.payload_mass > 0:
             if params.payload_mass > 0:
                 raise ValueError("payload_mass is given both in ModelParams and in Faults: use one")
