@@ -226,12 +226,14 @@ def test_each_gearbox_has_its_own_friction():
     assert abs(d.qvel[dofs[0]]) < 1e-3 * MOTOR.stribeck_speed
 
 
-@pytest.mark.parametrize("value", [-0.1, 5.5, math.nan, True])
+@pytest.mark.parametrize("value", [-0.1, 5.5, math.nan, True, "1.2"])
 def test_bad_friction_scales_are_rejected_by_name(value):
     for name in ("friction_scale_right", "friction_scale_left"):
         with pytest.raises(ValueError, match=name) as e:
             ModelParams(**{name: value})
         assert "\n" not in str(e.value) and "[0, 5]" in str(e.value)
+    # numpy numbers are numbers (a sweep's grid hands them over)
+    assert ModelParams(friction_scale_right=np.float64(1.2)).wheel_motors[0].coulomb == pytest.approx(1.2 * MOTOR.coulomb)
 
 
 def test_the_plant_at_rest_does_not_drift():

@@ -9,6 +9,7 @@ scene with dm_control.mjcf and edits the loaded element tree, `compile_model` tu
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import asdict, dataclass, field
 
 import mujoco  # dm_control and mujoco pick an OpenGL backend on import: dwmr/__init__.py sets MUJOCO_GL
@@ -82,7 +83,7 @@ class ModelParams:
             raise ValueError(f"motor must be a MotorParams, got {type(self.motor).__name__}")
         for name in ("friction_scale_right", "friction_scale_left"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not (isinstance(v, (int, float)) and 0 <= v <= 5):
+            if isinstance(v, bool) or not (isinstance(v, numbers.Real) and 0 <= v <= 5):
                 raise ValueError(f"{name} must be in [0, 5] (a multiple of motor's friction), got {v!r}")
         _positive("timestep", self.timestep, "s")
         if not self.timestep <= 0.01:
