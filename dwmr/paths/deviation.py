@@ -53,11 +53,11 @@ class CurveProjection:
 
     def nearest_on_polyline(self, q: np.ndarray, t: np.ndarray):
         """(distance, parameter, window lo, window hi) of the nearest point of the polyline to each q."""
-        d, seg, frac, lo, hi = self._nearest(q, t)
-        return d, self.u[seg] + frac * (self.u[seg + 1] - self.u[seg]), lo, hi
+        d, _, u, lo, hi = self._nearest(q, t)
+        return d, u, lo, hi
 
     def _nearest(self, q: np.ndarray, t: np.ndarray):
-        """(distance, segment, fraction along it, window lo, window hi) of the nearest polyline point."""
+        """(distance, segment, parameter, window lo, window hi) of the nearest polyline point."""
         lo, hi = self._window(t)
         qx, qy = np.ascontiguousarray(q[:, 0]), np.ascontiguousarray(q[:, 1])
         px, py = self.p[:, 0], self.p[:, 1]
@@ -72,7 +72,7 @@ class CurveProjection:
             d2 = (ex - f * dx[i]) ** 2 + (ey - f * dy[i]) ** 2
             closer = d2 < best
             best[closer], seg[closer], frac[closer] = d2[closer], i[closer], f[closer]
-        return np.sqrt(best), seg, frac, lo, hi
+        return np.sqrt(best), seg, self.u[seg] + frac * (self.u[seg + 1] - self.u[seg]), lo, hi
 
     def refine(self, q: np.ndarray, u: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(u, signed distance) of the nearest curve point, by Newton on g(u) = (p(u) - q) . p'(u) = 0
@@ -107,8 +107,7 @@ class CurveProjection:
         maximum. Those are refined on the curve in decreasing order of that bound, a chunk at a
         time, until the rest cannot beat the largest found: a slow, even error leaves thousands of
         1 kHz points in the band, and on straight stretches the sagitta is 0."""
-        d, seg, frac, lo, hi = self._nearest(q, t)
-        u = self.u[seg] + frac * (self.u[seg + 1] - self.u[seg])
+        d, seg, u, lo, hi = self._nearest(q, t)
         sagitta = (self.s[1] - self.s[0]) ** 2 * self.kappa_segment[seg] / 8
         bound = d + sagitta + 1e-12
         near = np.flatnonzero(bound >= np.max(d - sagitta))
