@@ -333,40 +333,36 @@ def test_bad_friction_parameters_are_rejected_by_name():
         MotorParams(stribeck_speed=0.0)
 
 
-# The paper run on the model before stiction (main at bb9d41c, Coulomb-only joints and exact
-# compensation): a SHA-256 of every signal's bytes and of the 1 kHz trace, and its max true error.
-BEFORE_STICTION_SHA256 = "5351e4bbebdcc300a4ae0392e41c365a2dc834b6b895700b2f01ce184a4a6299"
-BEFORE_STICTION_MAX_TRUE_ERROR = float.fromhex("0x1.e23067e1cccadp-8")  # 7.3576 mm
-
-
-def paper_run(faults: Faults):
-    """Section 5.2's run (the RunSpec defaults) on a plant with these faults."""
+def paper_run(plant: MujocoPlant):
+    """Section 5.2's run (the RunSpec defaults) on this plant."""
     from dwmr.gains import PAPER_POLES
     from dwmr.laws import CommutedController
     from dwmr.loop import run
     from dwmr.references import make_reference
 
-    return run(CommutedController(0.5, poles=PAPER_POLES, eps=0.05), MujocoPlant(0.5, faults=faults),
-               make_reference("paper", 0.5))
-
-
-def run_digest(log) -> str:
-    import hashlib
-
-    h = hashlib.sha256()
-    for name in sorted(log.signals):
-        h.update(name.encode())
-        h.update(np.ascontiguousarray(log.signals[name]).tobytes())
-    h.update(np.ascontiguousarray(log.trace).tobytes())
-    return h.hexdigest()
+    return run(CommutedController(0.5, poles=PAPER_POLES, eps=0.05), plant, make_reference("paper", 0.5))
 
 
 def test_idealised_friction_reproduces_the_model_before_stiction_bit_for_bit():
-    """Faults IDEALISED_FRICTION (stiction_ratio = compensation_ratio = 1) is the old model: the
-    paper run's signals and trace are the same bytes as before stiction was added."""
-    log = paper_run(Faults(**IDEALISED_FRICTION))
-    assert float(np.max(position_error(log))) == BEFORE_STICTION_MAX_TRUE_ERROR
-    assert run_digest(log) == BEFORE_STICTION_SHA256
+    """Faults IDEALISED_FRICTION (stiction_ratio = compensation_ratio = 1) is the model as it was
+    before stiction was added, built the other way round: gearboxes without a breakaway term
+    (MotorParams static=None: Coulomb-only joints, MuJoCo's default friction impedance, no
+    Stribeck hook) and a feed-forward of the true levels. The paper run on both gives the same
+    signals and the same 1 kHz trace, to the bit, compared within this test (no frozen value: an
+    engine version or CPU may move the floats, but not make two routes to one model differ)."""
+    faulted = MujocoPlant(0.5, faults=Faults(**IDEALISED_FRICTION))
+    direct = MujocoPlant.from_options(0.5, model={"motor": {"static": None}},
+                                      inner_loop={"motor": {"coulomb": MOTOR.coulomb, "viscous": MOTOR.viscous,
+                                                            "static": None}})
+    assert not faulted.params.motor.sticks and not direct.params.motor.sticks
+    assert faulted.loop == direct.loop
+    a, b = paper_run(faulted), paper_run(direct)
+    assert sorted(a.signals) == sorted(b.signals)
+    for name in a.signals:
+        np.testing.assert_array_equal(a.signals[name], b.signals[name], err_msg=name)
+    np.testing.assert_array_equal(a.trace, b.trace)
+    # and it is a run of the paper's targets (README: within 1 cm), not two equal failures
+    assert a.failure is None and float(np.max(position_error(a))) < 0.01
 
 
 def test_the_identified_friction_is_an_option_group():

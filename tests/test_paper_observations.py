@@ -21,6 +21,7 @@ import pytest
 from dwmr.observations import paper_observations
 from dwmr.prototype.faults import IDEALISED_FRICTION, Faults
 from dwmr.prototype.motor import MotorParams
+from dwmr.prototype.plant import MujocoPlant
 from test_friction import paper_run
 
 MOTOR = MotorParams()
@@ -28,14 +29,14 @@ MOTOR = MotorParams()
 
 @pytest.fixture(scope="module")
 def runs():
-    default = paper_run(Faults())
-    ideal = paper_run(Faults(**IDEALISED_FRICTION))
+    default = paper_run(MujocoPlant(0.5))
+    ideal = paper_run(MujocoPlant(0.5, faults=Faults(**IDEALISED_FRICTION)))
     return paper_observations(default), paper_observations(ideal), default
 
 
 def test_the_joints_are_where_the_path_stops():
     """20 s and 50 s of path time; the run starts with one sample at rest (T = 0.5 s)."""
-    obs = paper_observations(paper_run(Faults(**IDEALISED_FRICTION)))
+    obs = paper_observations(paper_run(MujocoPlant(0.5, faults=Faults(**IDEALISED_FRICTION))))
     assert obs["joints_s"] == [20.5, 50.5]
 
 
