@@ -42,8 +42,21 @@ def _listing(registry, help_wanted: bool) -> str:
     return f" Registered: {registry.listing()}." if help_wanted else ""
 
 
+class _Version(argparse.Action):
+    """--version: read the installed packages only when asked (~7 ms each)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from dwmr.versions import differences, installed
+
+        diff = differences()
+        print(f"dwmr {installed('dwmr')}, " + (f"{len(diff)} package(s) differ from the lock (dwmr versions)"
+                                                if diff else "every installed package is the lock's version"))
+        parser.exit()
+
+
 def parser(help_wanted: bool = True) -> argparse.ArgumentParser:
     p = Parser(prog="dwmr", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action=_Version, nargs=0, help="dwmr's version, and whether every package is the lock's")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
     r = sub.add_parser("run", help="run one closed-loop experiment and write its run directory")
     r.add_argument("path", nargs="?", default=None,
@@ -117,6 +130,8 @@ def parser(help_wanted: bool = True) -> argparse.ArgumentParser:
     s.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
     s.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
     s.add_argument("--force", action="store_true", help="recompute every run, finished or not")
+    sub.add_parser("versions", help="dwmr's, Python's and every dependency's version, and which differ from the "
+                                    "lock (dwmr/constraints.txt) the documented figures were produced with")
     for name, what in PASSTHROUGH.items():
         sub.add_parser(name, help=f"{what[1]} ({name} --help)", add_help=False)
     return p
@@ -243,6 +258,11 @@ def _main(argv: list[str] | None) -> int:
         parser(False).error(f"unrecognized arguments: {' '.join(rest)}")
     if args.command == "sweep":
         return run_grid(args)
+    if args.command == "versions":
+        from dwmr.versions import report
+
+        print(report())
+        return 0
     try:
         from dwmr.figures import parse_formats
 

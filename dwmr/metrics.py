@@ -5,17 +5,14 @@ controller has the paper's `law` column (dwmr.controller).
 """
 from __future__ import annotations
 
-import functools
-from importlib import metadata
-
 import numpy as np
 
 from dwmr.evaluation import performance
 from dwmr.paths.deviation import curve_errors
 from dwmr.runlog import RunLog
+from dwmr.versions import RUN_PACKAGES, differences, run_versions
 
 ERRORS = ("e1", "e2", "e3")
-VERSIONS = ("dwmr", "numpy", "mujoco", "dm_control", "rerun-sdk")
 
 
 def compute_metrics(log: RunLog) -> dict:
@@ -46,14 +43,7 @@ def compute_metrics(log: RunLog) -> dict:
     m.update(curve_errors(log))  # against the continuous path, when the reference carries its curve
     if m["wall_s"]:
         m["realtime_factor"] = m["duration_s"] / m["wall_s"]
-    m["versions"] = {pkg: _version(pkg) for pkg in VERSIONS}
+    m["versions"] = run_versions()
+    m["versions_differ_from_lock"] = differences(RUN_PACKAGES)
     m["config"] = log.config
     return m
-
-
-@functools.cache  # importlib.metadata reads the installed files: ~7 ms a package, every run
-def _version(pkg: str) -> str | None:
-    try:
-        return metadata.version(pkg)
-    except metadata.PackageNotFoundError:
-        return None

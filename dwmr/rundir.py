@@ -42,7 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dwmr.metrics import _version, compute_metrics
+from dwmr.metrics import compute_metrics
+from dwmr.versions import installed
 from dwmr.runlog import RunLog
 
 MARKER = ".dwmr-run.json"
@@ -93,7 +94,7 @@ def code_fingerprint() -> str:
     the files, not a git commit, also notices uncommitted edits and works in an installed copy."""
     import dwmr
 
-    return f"{_version('dwmr')}+{source_hash(Path(dwmr.__file__).resolve().parent)}"
+    return f"{installed('dwmr')}+{source_hash(Path(dwmr.__file__).resolve().parent)}"
 
 
 def source_hash(package: Path) -> str:
