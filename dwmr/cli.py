@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from dwmr.arguments import Parser, count, number, numbers
+from dwmr.ensemble import DEFAULT_MEMBERS
 from dwmr.options import assign, merge, parse_assignment
 from dwmr.registry import CONTROLLERS, PATHS, PLANTS, label
 from dwmr.spec import RunSpec, execute, summary
@@ -100,6 +101,10 @@ def parser(help_wanted: bool = True) -> argparse.ArgumentParser:
                         "when this run is complete (default: a new folder "
                         "runs/PATH-PLANT-CONTROLLER-T<T>-<hash>-<date-time>)")
     r.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
+    r.add_argument("--ensemble", type=count(1, "runs", maximum=1000), default=DEFAULT_MEMBERS, metavar="N",
+                   help=f"also run members 1 .. N-1 of the run's round-off ensemble (initial pose offsets of "
+                        f"about 1e-9) and report each figure's median and spread: ensemble.csv, metrics.json's "
+                        f"ensemble (default {DEFAULT_MEMBERS}; 1: the run alone)")
     live = r.add_argument_group("watching live (README: Watching a run live)")
     live.add_argument("--spawn", action="store_true",
                       help="start a native Rerun viewer and stream the run to it while it runs (needs a display)")
@@ -274,7 +279,7 @@ def _main(argv: list[str] | None) -> int:
             grpc_url(args.connect)  # a malformed URL is refused before the run
         metrics = execute(spec, args.out, rrd=not args.no_rrd, figures=False if args.no_figures else formats,
                           progress=sys.stderr.isatty(), video=video_options(args), spawn=args.spawn,
-                          connect=args.connect)
+                          connect=args.connect, ensemble=args.ensemble)
     except ValueError as exc:
         print(f"dwmr: error: {exc}", file=sys.stderr)
         return 2

@@ -42,7 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dwmr.metrics import compute_metrics
+from dwmr.ensemble import ROUNDOFF, figures as figures_spread
+from dwmr.metrics import FIGURES, compute_metrics
 from dwmr.versions import installed
 from dwmr.runlog import RunLog
 
@@ -530,19 +531,27 @@ def write_signals(path: Path, log: RunLog) -> None:
 
 
 def write_run_dir(out: Path | Claim, log: RunLog, rrd: bool = True, figures: bool | tuple[str, ...] = True,
-                  video=None) -> dict:
+                  video=None, ensemble: list[dict] | None = None) -> dict:
     """Write the whole run directory and put it at `out` (a path, checked by check_out, or a
     claim taken before the run); returns the metrics. `figures`: False, True (PNG) or the
     formats to write them in (dwmr.figures.FORMATS). `video`: None, or the
-    dwmr.video.VideoOptions of run.mp4 (then also in run.rrd)."""
+    dwmr.video.VideoOptions of run.mp4 (then also in run.rrd). `ensemble`: the metrics of the
+    other members of this run's round-off ensemble (dwmr.ensemble): ensemble.csv and the
+    metrics' `ensemble`."""
     if not isinstance(out, Claim):
         with claim(check_out(out)) as c:
-            return write_run_dir(c, log, rrd=rrd, figures=figures, video=video)
+            return write_run_dir(c, log, rrd=rrd, figures=figures, video=video, ensemble=ensemble)
     tmp = out.tmp
     if log.samples == 0:  # failed in its first sample: nothing to draw, metrics say why
         rrd = figures = False
         video = None
     metrics = compute_metrics(log)  # once, before any writer: run.rrd shows these
+    if ensemble:
+        members = [metrics, *ensemble]
+        metrics["ensemble"] = {"members": len(members), "roundoff": ROUNDOFF,
+                               "failures": sum(1 for m in members if m.get("failure")),
+                               "figures": figures_spread(members, FIGURES)}
+        write_ensemble(tmp / "ensemble.csv", members)
     mp4 = None
     if video is not None:
         from dwmr.video import write_video
@@ -561,6 +570,16 @@ def write_run_dir(out: Path | Claim, log: RunLog, rrd: bool = True, figures: boo
     (tmp / "metrics.json").write_text(dumps(metrics))
     finish(out, log.config.get("spec"), log.config.get("sources"))
     return metrics
+
+
+def write_ensemble(path: Path, members: list[dict]) -> None:
+    """ensemble.csv: a row per member, its initial pose error as run, its figures and failure."""
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["member", "init_error", *FIGURES, "failure"])
+        for m in members:
+            w.writerow([m["config"]["spec"]["member"], ",".join(repr(v) for v in m["config"]["init_error"]),
+                        *(m.get(k) for k in FIGURES), m.get("failure") or ""])
 
 
 def _timed(fn, *args) -> float:

@@ -9,13 +9,15 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
 
+from dwmr.ensemble import Spread, check_members, offset
 from dwmr.gains import Poles
 from dwmr.loop import run
+from dwmr.metrics import compute_metrics
 from dwmr import rundir
 from dwmr.options import finite_number, plain
 from dwmr.paths.files import is_path_file
@@ -42,6 +44,8 @@ class RunSpec:
         them (`dwmr calibrate`; fields of dwmr.calibration.OdometryParams), used by its inner loop
         (wheel-speed setpoints and odometry), or None for the nominal; the controller's own model
         (the paper's laws, any gains) is untouched.
+    member: a round-off ensemble's member (dwmr.ensemble): 0 is the run as specified; m >= 1
+        offsets the initial pose by about 1e-9 (m, m, rad), seeded by m.
 
     Values are checked and normalised on construction (numpy scalars become Python numbers,
     lists become tuples where a field is a tuple); a bad type or value is a ValueError naming
@@ -62,6 +66,7 @@ class RunSpec:
     controller_options: dict = field(default_factory=dict)
     path_options: dict = field(default_factory=dict)
     calibration: dict | None = None
+    member: int = 0
 
     def __post_init__(self) -> None:
         for name, where in (("path", "path"), ("plant", "--plant"), ("controller", "--controller")):
@@ -92,6 +97,8 @@ class RunSpec:
             raise ValueError(f"--init-error must be three finite numbers DX,DY,DTHETA, got {err!r}")
         object.__setattr__(self, "init_error",
                            tuple(finite_number("--init-error", v, " (DX,DY,DTHETA in m, m, rad)") for v in err))
+        offset(self.member)  # a bad member is refused by name
+        object.__setattr__(self, "member", int(self.member))
         d = self.sensor_dropout
         if d is not None:
             if isinstance(d, (bool, np.bool_)) or not isinstance(d, (int, np.integer)) or d < 1:
@@ -193,7 +200,8 @@ def simulate(spec: RunSpec, progress: bool = False, parts: tuple | None = None,
     `observe`: called after each sample with the growing log (dwmr.recording.LiveStream)."""
     controller, plant, reference = parts or build(spec)
     sources = spec.user_sources()
-    kwargs = dict(init_error=spec.init_error, config={"spec": spec.as_config(), **({"sources": sources} if sources else {})})
+    init_error = tuple(e + d for e, d in zip(spec.init_error, offset(spec.member)))
+    kwargs = dict(init_error=init_error, config={"spec": spec.as_config(), **({"sources": sources} if sources else {})})
     if not progress:
         return run(controller, plant, reference, observe=observe, **kwargs)
     from tqdm import tqdm
@@ -209,7 +217,7 @@ def simulate(spec: RunSpec, progress: bool = False, parts: tuple | None = None,
 
 def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
             figures: bool | tuple[str, ...] = True, progress: bool = False, video=None,
-            spawn: bool = False, connect: str | None = None) -> dict:
+            spawn: bool = False, connect: str | None = None, ensemble: int = 1) -> dict:
     """Run `spec` and write its run directory at `out` (default: a new folder under runs/, see
     rundir.default_out); returns the metrics as written, their `run_dir` the folder written.
     `video`: None, or the dwmr.video.VideoOptions of a run.mp4 (MuJoCo plant only).
@@ -218,17 +226,22 @@ def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
     stream the run live while it runs (dwmr.recording.LiveStream), as well as writing run.rrd
     unless `rrd` is False.
 
+    `ensemble` n > 1: members 1 .. n-1 of the spec's round-off ensemble (dwmr.ensemble) run in
+    memory first; the folder is member 0's (`spec` as given), with ensemble.csv (a row per
+    member) and the figures' median and spread in metrics.json's `ensemble`.
+
     Everything is checked before anything is created: `out` (rundir.check_out), then the spec's
     parts (build) and, with a video, that it can be rendered, then the live viewer; a second
     writer of the same `out` is refused before its run starts.
     """
     if video is not None:
-        from dataclasses import replace
-
         from dwmr.video import check_plant, check_renderer
 
         check_plant(spec.plant)
         video = replace(video, progress=progress)
+    ensemble = check_members(ensemble)
+    if ensemble > 1 and spec.member != 0:
+        raise ValueError(f"--ensemble runs members 0 .. n-1 of a spec: give member 0, not {spec.member}")
     target = rundir.check_out(out) if out is not None else rundir.default_out(spec.as_config())
     parts = build(spec)
     if video is not None:
@@ -240,10 +253,12 @@ def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
         live = LiveStream.open(spawn=spawn, connect=connect)
     try:
         with rundir.claim(target, new=out is None) as claimed:
+            others = [compute_metrics(simulate(replace(spec, member=m))) for m in range(1, ensemble)]
             log = simulate(spec, progress=progress, parts=parts, observe=live)
             if live is not None:
                 live.catch_up(log)  # the viewer has the whole run before the files are written
-            metrics = rundir.write_run_dir(claimed, log, rrd=rrd, figures=figures, video=video)
+            metrics = rundir.write_run_dir(claimed, log, rrd=rrd, figures=figures, video=video,
+                                           ensemble=others or None)
         if live is not None:  # the metrics as run.rrd shows them (written before its own write time was known)
             live.finish(log, {k: v for k, v in metrics.items() if k != "rrd_write_s"},
                         video=claimed.out / "run.mp4" if metrics.get("video") else None)
@@ -270,6 +285,10 @@ def summary(metrics: dict, out: Path) -> str:
             line += (f" Laws: w {metrics['law_counts']['w']}, w~ {metrics['law_counts']['w_tilde']} samples, "
                      f"{metrics['switches']} switches.")
         lines.append(line)
+    if metrics.get("ensemble"):
+        lines.append(ensemble_line(metrics["ensemble"]))
+    if metrics.get("versions_differ_from_lock"):
+        lines.append(f"Versions not the lock's (dwmr versions): {', '.join(metrics['versions_differ_from_lock'])}.")
     lines.append(f"Run directory: {out}")
     if metrics.get("video"):
         v = metrics["video"]
@@ -277,6 +296,19 @@ def summary(metrics: dict, out: Path) -> str:
     if (Path(out) / "run.rrd").exists():
         lines.append(viewer_hint(Path(out) / "run.rrd"))
     return "\n".join(lines)
+
+
+def ensemble_line(ensemble: dict) -> str:
+    """The summary's line on metrics.json's `ensemble`: the max true position error's median and spread."""
+    n, failed = ensemble["members"], ensemble["failures"]
+    line = f"Round-off ensemble of {n} runs (initial pose offsets of about {ensemble['roundoff']:g} m, rad)"
+    fig = ensemble["figures"].get("max_position_error_true")
+    if fig is None:
+        return line + f": every member failed."
+    s = Spread(fig["median"], fig["min"], fig["max"], fig["members"])
+    line += (f": max true position error median {s.median:.3g} m, min-max {s.lo:.3g}-{s.hi:.3g} m "
+             f"({s.relative:.1%} of the median{', SENSITIVE: quote the median and spread' if s.sensitive else ''})")
+    return line + (f"; {failed} member(s) failed." if failed else ".")
 
 
 def has_display(environ: dict | None = None) -> bool:

@@ -32,6 +32,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from dwmr import rundir
+from dwmr.metrics import FIGURES
 from dwmr.registry import label
 from dwmr.spec import RunSpec, execute
 
@@ -63,9 +64,7 @@ def flat_row(spec: RunSpec, metrics: dict, run_dir: Path) -> dict:
            "plant_options": json.dumps(spec.plant_options, sort_keys=True),
            "controller_options": json.dumps(spec.controller_kwargs(), sort_keys=True),
            "path_options": json.dumps(spec.path_options, sort_keys=True)}
-    for key in ("samples", "max_position_error_true", "rms_position_error_true", "max_heading_error_true",
-                "max_path_deviation", "iae", "effort", "sat_time_s", "max_model_step_error", "switches", "settling_time_s",
-                "max_position_error_after_transient", "final_position_error_true", "wall_s"):
+    for key in ("samples", *FIGURES, "wall_s"):
         row[key] = metrics.get(key)
     row["failure"] = metrics.get("failure") or ""
     return row
