@@ -96,3 +96,21 @@ def figures(runs: Sequence[dict], keys: Iterable[str]) -> dict[str, dict]:
         if s is not None:
             out[key] = s.as_dict()
     return out
+
+
+def cell(rows: Sequence[dict], metric: str) -> Spread | None:
+    """A study table's cell over its runs (an ensemble's members, and seeds where a scenario has
+    them): the spread of `metric`, None when any run failed or there is none."""
+    if not rows or any(r.get("failure") for r in rows):
+        return None
+    return spread(float(r[metric]) if r[metric] not in ("", "None", None) else None for r in rows)
+
+
+def cell_text(s: Spread | None, scale: float = 1.0, digits: int = 3) -> str:
+    """A cell as a table shows it: 'failed' (a run failed), or Spread.text."""
+    return "failed" if s is None else s.text(scale, digits)
+
+
+LEGEND = (f"Each cell is the median over a round-off ensemble (and seeds, where a scenario has them) with the "
+          f"min-max in brackets; {MARK} marks a spread above {SENSITIVE:.0%} of the median. Two cells differ only "
+          f"where their ranges do not overlap.")

@@ -27,12 +27,15 @@ import signal
 import sys
 import threading
 from collections.abc import Iterable, Iterator
+from dataclasses import replace
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from dwmr import rundir
+from dwmr.ensemble import DEFAULT_MEMBERS, check_members
 from dwmr.metrics import FIGURES
+from dwmr.versions import as_text
 from dwmr.registry import label
 from dwmr.spec import RunSpec, execute
 
@@ -61,12 +64,14 @@ def flat_row(spec: RunSpec, metrics: dict, run_dir: Path) -> dict:
     """One row of a study's results table: the spec's fields, then the run's figures."""
     row = {"run": run_dir.name, "path": spec.path, "plant": spec.plant, "controller": spec.controller,
            "T": spec.T, "eps": metrics.get("eps", spec.eps), "init_error": ",".join(f"{v:g}" for v in spec.init_error),
+           "member": spec.member,
            "plant_options": json.dumps(spec.plant_options, sort_keys=True),
            "controller_options": json.dumps(spec.controller_kwargs(), sort_keys=True),
            "path_options": json.dumps(spec.path_options, sort_keys=True)}
     for key in ("samples", *FIGURES, "wall_s"):
         row[key] = metrics.get(key)
     row["failure"] = metrics.get("failure") or ""
+    row["versions"] = as_text(metrics["versions"]) if metrics.get("versions") else ""
     return row
 
 
@@ -366,6 +371,15 @@ def atomic_write(path: Path):
 STUDY_MARKER = ".dwmr-study.json"
 
 
+def ensemble_argument(parser) -> None:
+    """A study's --ensemble N: every run as N members of its round-off ensemble (dwmr.ensemble)."""
+    from dwmr.arguments import count
+
+    parser.add_argument("--ensemble", type=count(1, "runs", maximum=1000), default=DEFAULT_MEMBERS, metavar="N",
+                        help=f"run every cell as N members of its round-off ensemble (initial pose offsets of about "
+                             f"1e-9) and give its median and spread (default {DEFAULT_MEMBERS}; 1: one run a cell)")
+
+
 def study_folder(out: Path, study: str) -> Path:
     """A study's folder (tables, figures, runs/): new, empty, or one this study wrote (its
     marker); created here. ValueError (one line, naming --out) for anything else: a file,
@@ -413,17 +427,23 @@ def _write_study_marker(out: Path, marker: dict) -> None:
         fh.write(rundir.dumps(marker))
 
 
-def run_study(prog: str, out: Path, specs: list[RunSpec], labels: list[dict], tables, **sweep_options) -> int:
+def run_study(prog: str, out: Path, specs: list[RunSpec], labels: list[dict], tables, ensemble: int = 1,
+              **sweep_options) -> int:
     """The main of a study script: sweep `specs` into out/runs, then `tables(rows, name)` writes
     the tables and figures, `name("results.csv")` giving each file's path. Returns the exit status.
 
-    Rows are `{**label, **sweep row}`. Ctrl-C or SIGTERM: the finished runs are kept, the tables
+    Rows are `{**label, **sweep row}`. `ensemble` n: each spec is run as members 0 .. n-1 of its
+    round-off ensemble (dwmr.ensemble; column `member`), and a table cell is the members' median
+    and spread (dwmr.ensemble.cell). Ctrl-C or SIGTERM: the finished runs are kept, the tables
     of what finished are written as `results.partial.csv` etc. (removed by the next complete run),
     one line says how to resume, status 130 (143). Bad input: one line, status 2.
     """
     try:
         check_options(sweep_options.get("workers"), sweep_options.get("backend", "process"),
                       sweep_options.get("address"))  # before anything is created
+        ensemble = check_members(ensemble)
+        specs = [replace(s, member=m) for s in specs for m in range(ensemble)]
+        labels = [label for label in labels for _ in range(ensemble)]
         out = study_folder(out, prog)
         rows = sweep(specs, out / "runs", **sweep_options)
         suffix = ""

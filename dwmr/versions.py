@@ -79,3 +79,24 @@ def report() -> str:
     rows.append(f"{len(diff)} installed package(s) differ from the lock: {', '.join(diff)}" if diff
                 else "every installed package is the lock's version")
     return "\n".join(rows)
+
+
+def as_text(run: dict[str, str | None]) -> str:
+    """A run's `versions` as one line: 'python 3.11.7, dwmr 0.1.0, numpy 2.4.6, ...'."""
+    return ", ".join(f"{name} {v}" for name, v in run.items() if v is not None)
+
+
+def produced_by(texts) -> str:
+    """The sentence a study's tables carry: the versions (as_text lines, from its results.csv's
+    `versions` column) that produced its runs, and whether they are the lock's."""
+    distinct = sorted({t for t in texts if t})
+    if not distinct:
+        return "Versions: not recorded (runs made before results.csv had a versions column)."
+    lock = locked()
+    parts = []
+    for text in distinct:
+        pins = dict(item.rsplit(" ", 1) for item in text.split(", "))
+        off = [f"{n} {v} (lock {lock[canonical(n)]})" for n, v in pins.items()
+               if n not in ("python", "dwmr") and canonical(n) in lock and lock[canonical(n)] != v]
+        parts.append(f"{text} ({'the lock' if not off else 'not the lock: ' + ', '.join(off)})")
+    return ("Produced with " if len(parts) == 1 else "Produced with several sets of versions: ") + "; ".join(parts) + "."

@@ -23,7 +23,9 @@ from pathlib import Path
 from dwmr.arguments import Parser, count, parse_number, subset_of
 from dwmr.baselines import TRACKERS
 from dwmr.spec import RunSpec
-from dwmr.sweep import run_study, write_table
+from dwmr.ensemble import LEGEND, cell, cell_text
+from dwmr.sweep import ensemble_argument, run_study, write_table
+from dwmr.versions import produced_by
 
 LAMBDA = 1.0  # rad/s, the sampling study's matched bandwidth
 INIT_ERROR = (0.05, -0.05, 0.1)
@@ -66,7 +68,8 @@ def markdown(rows: list[dict]) -> str:
     Ts = sorted({float(r["T"]) for r in rows})
     out = ["# Trackers over the sampling period", "",
            "Max true position error [mm] at the samples (zero error), or the error at the end of the run "
-           "[mm] (initial error (0.05 m, -0.05 m, 0.1 rad)); `failed` where the run failed.", ""]
+           "[mm] (initial error (0.05 m, -0.05 m, 0.1 rad)); `failed` where a run failed. " + LEGEND, "",
+           produced_by(r.get("versions") for r in rows), ""]
     for plant, scenario, path in dict.fromkeys((r["plant"], r["scenario"], r["path"]) for r in rows):
         metric = "max_position_error_true" if scenario == "zero_error" else "final_position_error_true"
         sel = [r for r in rows if (r["plant"], r["scenario"], r["path"]) == (plant, scenario, path)]
@@ -75,8 +78,8 @@ def markdown(rows: list[dict]) -> str:
         for name, label in dict.fromkeys((r["tracker"], r["variant"]) for r in sel):
             cells = []
             for T in Ts:
-                r = next((r for r in sel if (r["tracker"], r["variant"], float(r["T"])) == (name, label, T)), None)
-                cells.append("" if r is None else "failed" if r["failure"] else f"{1000 * float(r[metric]):.3g}")
+                runs = [r for r in sel if (r["tracker"], r["variant"], float(r["T"])) == (name, label, T)]
+                cells.append(cell_text(cell(runs, metric), 1000) if runs else "")
             out.append(f"| {name} | {label} | " + " | ".join(cells) + " |")
         out.append("")
     return "\n".join(out)
@@ -92,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="a subset of the grid: only these periods (of 0.05, 0.1, 0.2, 0.5, 1)")
     p.add_argument("--mujoco-zero-error-only", action="store_true",
                    help="a subset of the grid: on MuJoCo, the zero-error runs only")
+    ensemble_argument(p)
     args = p.parse_args(argv)
     axes = dict(QUICK if args.quick else FULL)
     if args.T:
@@ -105,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
         name("results.md").write_text(markdown(rows))
 
     return run_study(p.prog, args.out, [s for _, s in labelled], [labels for labels, _ in labelled], tables,
-                     workers=args.workers, progress=sys.stderr.isatty(), force=args.force)
+                     ensemble=args.ensemble, workers=args.workers, progress=sys.stderr.isatty(), force=args.force)
 
 
 if __name__ == "__main__":

@@ -19,15 +19,18 @@ def load_study():
 
 
 def test_quick_trackers_study(tmp_path):
+    """On an ensemble of two: the round-off checks on member 0 (the runs as specified; member 1
+    starts 1e-9 off), the table's cells the median and range of both."""
     study = load_study()
-    assert study.main(["--out", str(tmp_path), "--quick", "--workers", "1"]) == 0
+    assert study.main(["--out", str(tmp_path), "--quick", "--workers", "1", "--ensemble", "2"]) == 0
     with open(tmp_path / "results.csv") as fh:
         rows = list(csv.DictReader(fh))
-    by = {(r["tracker"], r["variant"], r["plant"], r["scenario"]): r for r in rows}
+    members = {(r["tracker"], r["variant"], r["plant"], r["scenario"], r["member"]): r for r in rows}
+    by = {key[:4]: r for key, r in members.items() if key[4] == "0"}
     expected = {(name, label, plant, scenario) for name in study.QUICK["trackers"]
                 for label, plants, _ in study.variants(name) for plant in plants for scenario in study.SCENARIOS}
-    assert set(by) == expected and len(rows) == len(expected)
-    assert not any(r["failure"] for r in rows)
+    assert set(by) == expected and len(rows) == 2 * len(expected)
+    assert {key[4] for key in members} == {"0", "1"} and not any(r["failure"] for r in rows)
 
     def err(key, metric="max_position_error_true"):
         return float(by[key][metric])
@@ -46,8 +49,15 @@ def test_quick_trackers_study(tmp_path):
     for name, label, plant, scenario in by:
         if plant == "kinematic" and scenario == "initial_error" and (label != "default" or name == "mpc"):
             assert err((name, label, plant, scenario), "final_position_error_true") < 1e-3 * init, (name, label)
-    # the table shows the CSV's numbers (zero error: the max; initial error: the end error, in mm)
+    # the table shows the CSV's numbers (zero error: the max; initial error: the end error, in mm),
+    # as the median of the two members and their range
     md = (tmp_path / "results.md").read_text()
     for (name, label, plant, scenario), r in by.items():
         metric = "max_position_error_true" if scenario == "zero_error" else "final_position_error_true"
-        assert f"| {name} | {label} | {1000 * float(r[metric]):.3g} |" in md
+        a, b = sorted(1000 * float(members[(name, label, plant, scenario, m)][metric]) for m in "01")
+        f = lambda v: f"{v:.3g}"
+        shown = f(a) if a == b else f"{f((a + b) / 2)} ({f(a)}-{f(b)}){'*' if (b - a) > 0.05 * abs((a + b) / 2) else ''}"
+        assert f"| {name} | {label} | {shown} |" in md
+    from dwmr.versions import produced_by
+
+    assert produced_by(r["versions"] for r in rows) in md and md.count("Produced with python ") == 1
