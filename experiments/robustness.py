@@ -13,8 +13,10 @@ realisation: the encoder noise and missed counts, which wheel is larger and by h
 the level, the axle's sign, where the slip patch lies on the path, where the payload sits; every
 design meets the same realisations. Faults without a random side (floor friction, delay,
 battery sag, castor friction, stiction, compensation, gearbox spread) run once per level.
+Each run is repeated as a round-off ensemble (--ensemble N, default 5: initial pose offsets of
+about 1e-9, dwmr.ensemble), so a cell's runs are its seeds times its ensemble.
 Writes DIR/runs (one run directory each), DIR/results.csv, DIR/summary.csv, DIR/results.md
-(median, 95th percentile and maximum true position error, failure rate) and DIR/fault_<name>.png.
+(median, min, 95th percentile and maximum true position error, failure rate) and DIR/fault_<name>.png.
 """
 from __future__ import annotations
 
@@ -31,7 +33,9 @@ from dwmr.arguments import Parser, count, subset_of
 from dwmr.references import make_reference
 from dwmr.figures import figure_formats
 from dwmr.spec import RunSpec
-from dwmr.sweep import BACKENDS, report_folder, run_study, write_table
+from dwmr.ensemble import LEGEND, Spread
+from dwmr.sweep import BACKENDS, ensemble_argument, report_folder, run_study, write_table
+from dwmr.versions import produced_by
 
 T = 0.5
 PATCH_HALF = 0.25  # m: a 0.5 m x 0.5 m low-friction patch
@@ -127,7 +131,8 @@ def grid(axes: dict) -> list[tuple[dict, RunSpec]]:
 
 
 def summarise(rows: list[dict]) -> list[dict]:
-    """Per fault, level, path and design: error quantiles over seeds, and the failure rate."""
+    """Per fault, level, path and design: error quantiles over its runs (the seeds, each a
+    round-off ensemble), and the failure rate."""
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         groups.setdefault((r["fault"], r["level"], r["path"], r["design"]), []).append(r)
@@ -137,22 +142,25 @@ def summarise(rows: list[dict]) -> list[dict]:
         out.append({"fault": fault, "level": level, "path": path, "design": c, "runs": len(rs),
                     "failure_rate": 1 - len(ok) / len(rs),
                     "median": float(np.median(ok)) if len(ok) else float("nan"),
+                    "min": float(ok.min()) if len(ok) else float("nan"),
                     "p95": float(np.percentile(ok, 95)) if len(ok) else float("nan"),
                     "max": float(ok.max()) if len(ok) else float("nan")})
     return out
 
 
-def markdown(summary: list[dict]) -> str:
+def markdown(summary: list[dict], versions) -> str:
     lines = ["# Robustness study", "",
              f"MuJoCo plant, T = {T} s; {PAPER}: the paper's poles and eps = 0.05, every other design at "
-             "matched bandwidth (1 rad/s). Max true position error at the samples, in mm, over seeds.", ""]
+             "matched bandwidth (1 rad/s). Max true position error at the samples, in mm, over the runs of a cell "
+             "(its seeds, each a round-off ensemble). " + LEGEND, "", produced_by(versions), ""]
     for fault in dict.fromkeys(s["fault"] for s in summary):
         unit = FAULTS[fault][0] if fault in FAULTS else ""
         lines += [f"## {fault}" + (f" ({unit})" if unit else ""), "",
-                  "| path | design | level | runs | median | p95 | max | failed |", "|---" * 8 + "|"]
+                  "| path | design | level | runs | median | min | p95 | max | failed |", "|---" * 9 + "|"]
         for s in (s for s in summary if s["fault"] == fault):
             lines.append(f"| {s['path']} | {s['design']} | {s['level']:g} | {s['runs']} | "
-                         f"{1000 * s['median']:.3g} | {1000 * s['p95']:.3g} | {1000 * s['max']:.3g} | "
+                         f"{1000 * s['median']:.3g} | {1000 * s['min']:.3g} | {1000 * s['p95']:.3g} | "
+                         f"{1000 * s['max']:.3g} | "
                          f"{100 * s['failure_rate']:.0f} % |")
         lines.append("")
     return "\n".join(lines)
@@ -160,8 +168,8 @@ def markdown(summary: list[dict]) -> str:
 
 def wide_table(summary: list[dict], path: str) -> str:
     """Markdown, one row per fault and level, one column per design: the median of the max
-    true position error over seeds in mm, the largest in brackets where the seeds differ, and the
-    failure rate where runs failed (the README's table)."""
+    true position error over the cell's runs in mm, the min-max in brackets where they differ
+    (marked above 5 % of the median), and the failure rate where runs failed (the README's table)."""
     rows = [s for s in summary if s["path"] == path]
     controllers = list(dict.fromkeys(s["design"] for s in rows))
     cell = {(s["fault"], s["level"], s["design"]): s for s in rows}
@@ -174,9 +182,8 @@ def wide_table(summary: list[dict], path: str) -> str:
             if s is None:
                 cells.append("")
                 continue
-            text = "failed" if s["failure_rate"] == 1 else f"{1000 * s['median']:.3g}"
-            if s["failure_rate"] < 1 and f"{1000 * s['max']:.3g}" != text:
-                text += f" ({1000 * s['max']:.3g})"
+            ok = round(s["runs"] * (1 - s["failure_rate"]))
+            text = "failed" if ok == 0 else Spread(s["median"], s["min"], s["max"], ok).text(1000)
             if 0 < s["failure_rate"] < 1:
                 text += f", {100 * s['failure_rate']:.0f} % failed"
             cells.append(text)
@@ -199,16 +206,16 @@ def report(rows: list[dict], name, formats: tuple[str, ...] = ("png",)) -> None:
     """summary.csv, results.md and the figures (in each of `formats`) from the rows of results.csv."""
     summary = summarise(rows)
     write_table(summary, name("summary.csv"))
-    wide = "".join(f"\n## {p} path: median (max) over seeds, mm\n\n{wide_table(summary, p)}"
+    wide = "".join(f"\n## {p} path: median (min-max) over the runs, mm\n\n{wide_table(summary, p)}"
                    for p in dict.fromkeys(s["path"] for s in summary))
-    name("results.md").write_text(markdown(summary) + wide)
+    name("results.md").write_text(markdown(summary, (r.get("versions") for r in rows)) + wide)
     plot(summary, name, formats)
 
 
 def plot(summary: list[dict], name, formats: tuple[str, ...] = ("png",)) -> list[Path]:
     """fault_NAME per fault: one panel per path, the fault's levels (in FAULTS order, the nominal
     first) evenly spaced on x, each design's median of the max true position error over seeds
-    (mm, log) with a whisker to the largest, side by side; a run that failed at every seed
+    (mm, log) with a whisker from the smallest to the largest, side by side; a run that failed at every seed
     is a cross at the panel's top, a partial failure rate is written beside its point."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -239,7 +246,8 @@ def plot(summary: list[dict], name, formats: tuple[str, ...] = ("png",)) -> list
                     x = np.array([x for x, _ in ok])
                     med = np.array([1000 * s["median"] for _, s in ok])
                     top = np.array([1000 * s["max"] for _, s in ok])
-                    ax.errorbar(x, med, yerr=[np.zeros_like(med), top - med], color=color, ls=ls, lw=1.0,
+                    low = np.array([1000 * s["min"] for _, s in ok])
+                    ax.errorbar(x, med, yerr=[med - low, top - med], color=color, ls=ls, lw=1.0,
                                 marker=marker, ms=5, capsize=2, elinewidth=0.8)
                 for x, s in ok:
                     if s["failure_rate"] > 0:
@@ -252,7 +260,7 @@ def plot(summary: list[dict], name, formats: tuple[str, ...] = ("png",)) -> list
             ax.set_yscale("log")
             values = [1000 * v for c in controllers for f, lv in columns
                       if (s := cell.get((f, lv, path, c))) is not None and s["failure_rate"] < 1
-                      for v in (s["median"], s["max"]) if np.isfinite(v) and v > 0]
+                      for v in (s["min"], s["median"], s["max"]) if np.isfinite(v) and v > 0]
             if values:  # the data in the lower 85 %: the crosses of failed runs stay clear above
                 lo, hi = min(values) / 1.3, max(values) * 1.3
                 ax.set_ylim(lo, lo * (hi / lo) ** (1 / 0.85))
@@ -265,8 +273,9 @@ def plot(summary: list[dict], name, formats: tuple[str, ...] = ("png",)) -> list
         axes[0].set_ylabel("max true position error [mm]")
         handles = [Line2D([], [], color=style[c][0], ls=style[c][1], marker=style[c][2], ms=5, label=c)
                    for c in controllers]
-        handles += [Line2D([], [], color="0.3", marker="o", ms=4, ls="", label="median over seeds"),
-                    Line2D([], [], color="0.3", marker="_", ms=10, ls="", label="whisker: largest over seeds")]
+        handles += [Line2D([], [], color="0.3", marker="o", ms=4, ls="", label="median over the runs"),
+                    Line2D([], [], color="0.3", marker="_", ms=10, ls="",
+                           label="whisker: min-max over the runs\n(seeds x round-off ensemble)")]
         if any(s["failure_rate"] == 1 for s in summary if s["fault"] == fault):
             handles.append(Line2D([], [], color="0.3", marker="x", ms=7, mew=1.6, ls="", label="failed at every seed"))
         fig.legend(handles=handles, loc="outside right upper", fontsize=8, frameon=False)
@@ -291,6 +300,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--backend", choices=BACKENDS, default="process", help="process (default) or ray")
     p.add_argument("--address", default=None, help="with --backend ray: an existing cluster's address")
     p.add_argument("--force", action="store_true", help="recompute every run, finished or not")
+    ensemble_argument(p)
     p.add_argument("--report", action="store_true", help="only rewrite the tables and figures from results.csv")
     p.add_argument("--figure-format", type=figure_formats, default=("png",), metavar="FORMATS",
                    help="the figures' formats, comma-separated from png, pdf, svg (default: png)")
@@ -316,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
         report(read_rows(args.out / "results.csv"), lambda base: args.out / base, args.figure_format)
         return 0
     return run_study(p.prog, args.out, [s for _, s in labelled], [labels for labels, _ in labelled], tables,
-                     workers=args.workers, backend=args.backend, address=args.address,
+                     ensemble=args.ensemble, workers=args.workers, backend=args.backend, address=args.address,
                      progress=sys.stderr.isatty(), force=args.force)
 
 if __name__ == "__main__":

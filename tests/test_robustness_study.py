@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from dwmr.spec import RunSpec, simulate
 from dwmr.sweep import sweep
 
@@ -46,18 +48,29 @@ def test_a_run_reaching_a_singular_state_is_a_failed_row_and_the_sweep_goes_on(t
 
 
 def test_the_quick_study_writes_its_tables_and_figures(tmp_path):
+    """On an ensemble of two: every run twice (members 0 and 1), a cell the median and range of
+    its runs (the seeds of each member), as summary.csv says and numpy computes here."""
     study = load_study()
-    assert study.main(["--out", str(tmp_path), "--quick", "--workers", "2"]) == 0
+    assert study.main(["--out", str(tmp_path), "--quick", "--workers", "2", "--ensemble", "2"]) == 0
     rows = read_rows(tmp_path / "results.csv")
-    assert len(rows) == len(study.grid(study.QUICK))
-    assert {"fault", "level", "seed", "max_position_error_true", "failure"} <= set(rows[0])
+    assert len(rows) == 2 * len(study.grid(study.QUICK))
+    assert sorted(r["member"] for r in rows) == ["0"] * len(study.grid(study.QUICK)) + ["1"] * len(study.grid(study.QUICK))
+    assert {"fault", "level", "seed", "member", "max_position_error_true", "failure", "versions"} <= set(rows[0])
     md = (tmp_path / "results.md").read_text()
-    assert "## encoder_noise" in md and "## delay" in md and "| median | p95 | max | failed |" in md
+    assert "## encoder_noise" in md and "## delay" in md and "| median | min | p95 | max | failed |" in md
     for fault in study.QUICK["faults"]:
         assert (tmp_path / f"fault_{fault}.png").stat().st_size > 10_000
     # seeds draw different realisations of a random fault, one run per level for the others
     noise = [r for r in rows if r["fault"] == "encoder_noise" and r["controller"] == "exact" and r["level"] == "0.5"]
-    assert len(noise) == study.QUICK["seeds"] and len({r["max_position_error_true"] for r in noise}) == 2
+    first = [r for r in noise if r["member"] == "0"]
+    assert len(first) == study.QUICK["seeds"] and len({r["max_position_error_true"] for r in first}) == 2
+    # summary.csv: each cell over its seeds x members
+    errors = np.array([float(r["max_position_error_true"]) for r in noise])
+    (cell,) = [s for s in read_rows(tmp_path / "summary.csv")
+               if (s["fault"], s["level"], s["design"]) == ("encoder_noise", "0.5", study.PAPER)]
+    assert int(cell["runs"]) == len(errors) == 2 * study.QUICK["seeds"]
+    assert (float(cell["median"]), float(cell["min"]), float(cell["max"])) == (
+        np.median(errors), errors.min(), errors.max())
 
 
 def finished_runs(runs: Path) -> list[Path]:
@@ -66,7 +79,7 @@ def finished_runs(runs: Path) -> list[Path]:
 
 
 def test_a_killed_sweep_restarts_without_recomputing_finished_runs(tmp_path):
-    cmd = [sys.executable, str(STUDY), "--out", str(tmp_path), "--quick", "--workers", "1"]
+    cmd = [sys.executable, str(STUDY), "--out", str(tmp_path), "--quick", "--workers", "1", "--ensemble", "1"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     runs = tmp_path / "runs"
     deadline = time.monotonic() + 120

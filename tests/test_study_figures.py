@@ -64,11 +64,12 @@ def _summary():
     for path in ("paper", "figure8"):
         for c in ("exact", "kanayama"):
             out.append({"fault": "none", "level": 0.0, "path": path, "design": c, "runs": 1,
-                        "failure_rate": 0.0, "median": 0.008, "p95": 0.008, "max": 0.008})
+                        "failure_rate": 0.0, "median": 0.008, "min": 0.008, "p95": 0.008, "max": 0.008})
             for i, level in enumerate((0.001, 0.01, 0.05, 0.1, 0.25, 0.5)):
                 failed = c == "exact" and level == 0.5
                 out.append({"fault": "delay", "level": level, "path": path, "design": c, "runs": 1,
                             "failure_rate": 1.0 if failed else 0.0, "median": math.nan if failed else 0.01 * (i + 1),
+                            "min": math.nan if failed else 0.009 * (i + 1),
                             "p95": math.nan if failed else 0.012 * (i + 1), "max": math.nan if failed else 0.013 * (i + 1)})
     return out
 
