@@ -15,7 +15,7 @@ from dwmr.paths import tracks
 from dwmr.registry import PATHS
 from dwmr.paths.curve import lines_and_arcs, smooth_turns, spline
 from dwmr.paths.deviation import CurveProjection, curve_errors
-from dwmr.paths.profile import Limits, fastest
+from dwmr.paths.profile import GRID_M, Limits, fastest
 from dwmr.paths.sampled import on_curve
 from dwmr.plant import KinematicPlant
 from dwmr.robot_geometry import NOMINAL
@@ -183,6 +183,26 @@ def test_speed_profile_respects_every_limit_sample_by_sample(limits, T):
     if limits.wheel_max is not None:
         reached.append(wheels.max() / limits.wheel_max)
     assert max(reached) > 0.999 and min(reached[1:2]) > 0.99
+
+
+def test_where_the_wheel_limit_binds_the_faster_wheel_runs_exactly_at_it():
+    """Lines and arcs of curvatures 2, -4 and 1 /m with loose v_max and omega_max: the wheels bind at
+    every cruise. Away from each piece's ends by more than any ramp (the largest speed's braking
+    distance plus two grid cells), the faster wheel by the exact kinematics, (|v| + l |omega|) / r,
+    is at wheel_max to round-off, sample by sample; and it exceeds wheel_max nowhere."""
+    pieces = [(1.0, 0.0), (1.0, 2.0), (0.8, -4.0), (0.6, 1.0), (1.0, 0.0)]
+    curve = lines_and_arcs(pieces)
+    limits = Limits(v_max=1.0, a_max=1.0, omega_max=5.0, wheel_max=6.0, j_max=None)
+    ref = on_curve("arcs", 0.01, curve, fastest(curve, curve.length, limits), {})
+    v, omega, _ = ref.rates.T
+    faster = (np.abs(v) + HALF_AXLE * np.abs(omega)) / WHEEL_RADIUS
+    assert np.all(faster <= limits.wheel_max + 1e-12)
+    margin = (limits.wheel_max * WHEEL_RADIUS) ** 2 / (2 * min(limits.a_max, limits.decel)) + 2 * GRID_M
+    ends = np.concatenate([[0.0], np.cumsum([length for length, _ in pieces])])
+    for a, b in zip(ends[:-1], ends[1:]):
+        inside = (ref.arc > a + margin) & (ref.arc < b - margin)
+        assert inside.sum() > 50
+        assert_allclose(faster[inside], limits.wheel_max, rtol=0, atol=1e-12)
 
 
 def test_a_jerk_limit_holds_between_samples_and_costs_little_time():

@@ -145,6 +145,11 @@ MUTANTS = [
            "c = start + R[:, None] * np.column_stack([-np.sin(theta), np.cos(theta)])",
            "c = start + R[:, None] * np.column_stack([np.sin(theta), -np.cos(theta)])",
            "path deviation: arc centre on the wrong side"),
+    # speed profiles
+    Mutant("P1", "dwmr/paths/profile.py",
+           "v = np.minimum(v, self.wheel_max * NOMINAL.wheel_radius / (1 + NOMINAL.half_axle * k))",
+           "v = np.minimum(v, self.wheel_max * NOMINAL.wheel_radius / (1 + 2 * NOMINAL.half_axle * k))",
+           "wheel-speed limit more conservative than the kinematics (the full axle in the outer wheel's speed)"),
     # the sweep
     Mutant("S1", "dwmr/sweep.py",
            "if done is not None:",
