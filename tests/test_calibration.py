@@ -4,7 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from dwmr.calibration import Manoeuvre, OdometryParams, fit, predicted_errors, read_calibration, write_calibration
+from dwmr.calibration import (Manoeuvre, OdometryParams, fit, predicted_errors, read_calibration, true_end,
+                              write_calibration)
 from dwmr.references import _segment
 
 T = 0.5
@@ -39,6 +40,58 @@ def test_fit_recovers_the_geometry_its_model_generated(scales):
     truth = OdometryParams(*(NOMINAL.as_array() * scales))
     got = fit(manoeuvres(truth), NOMINAL)
     np.testing.assert_allclose(got.as_array(), truth.as_array(), rtol=1e-10, atol=0)
+
+
+def rolled_end(inputs: np.ndarray, T: float, odometry: OdometryParams, truth: OdometryParams) -> np.ndarray:
+    """End pose from the origin, by the wheels' own rolling (independent of dwmr.calibration): over a
+    sample the wheel angles the odometry asks for are T (u1 +- (b_o / 2) u2) / r_o, each wheel rolls
+    its true radius times its angle, d_R and d_L, and the robot moves on the circle those two
+    distances make, turning by (d_R - d_L) / b about the centre at distance R = (d_R + d_L) / (2 turn)
+    to its left. Below a turn of 1e-9 rad (the odometry's own straight sides, where the centre is
+    round-off away) it moves (d_R + d_L) / 2 along the mean heading: off the arc by < 1e-18 m."""
+    x, y, th = 0.0, 0.0, 0.0
+    for u1, u2 in inputs:
+        d_r = truth.wheel_radius_right * T * (u1 + 0.5 * odometry.wheel_separation * u2) / odometry.wheel_radius_right
+        d_l = truth.wheel_radius_left * T * (u1 - 0.5 * odometry.wheel_separation * u2) / odometry.wheel_radius_left
+        turn = (d_r - d_l) / truth.wheel_separation
+        if abs(turn) < 1e-9:
+            x, y = x + 0.5 * (d_r + d_l) * np.cos(th + 0.5 * turn), y + 0.5 * (d_r + d_l) * np.sin(th + 0.5 * turn)
+            th += turn
+            continue
+        R = 0.5 * (d_r + d_l) / turn
+        cx, cy = x - R * np.sin(th), y + R * np.cos(th)
+        th += turn
+        x, y = cx + R * np.sin(th), cy - R * np.cos(th)
+    return np.array([x, y, th])
+
+
+# both radii off the nominal and off each other (1 % and 3 %), in the odometry and in the truth
+ODOMETRY_UNEQUAL = OdometryParams(*(NOMINAL.as_array() * (1.01, 1.03, 1.0)))
+TRUTH_UNEQUAL = OdometryParams(*(NOMINAL.as_array() * (0.99, 1.02, 1.01)))
+
+
+@pytest.mark.parametrize("which", ["ccw", "cw", "straight"])
+def test_the_manoeuvre_model_is_the_wheels_exact_rolling_with_unequal_radii(which):
+    """true_end (and so the fit's model) against the wheels' own rolling, the odometry's two radii
+    3 % and 1 % off and the truth's 2 % and -1 %: a radius taken for the other wheel moves the end by
+    centimetres. The bound is round-off on the 4 m manoeuvres."""
+    u = {"ccw": square(T, 4.0, +1), "cw": square(T, 4.0, -1), "straight": straight(T, 4.0)}[which]
+    for odometry in (ODOMETRY_UNEQUAL, NOMINAL):
+        got = true_end(u, T, np.zeros(3), odometry, TRUTH_UNEQUAL)
+        np.testing.assert_allclose(got, rolled_end(u, T, odometry, TRUTH_UNEQUAL), rtol=0, atol=1e-11)
+
+
+@pytest.mark.parametrize("odometry", [NOMINAL, ODOMETRY_UNEQUAL])
+def test_fit_recovers_each_radius_from_errors_measured_by_the_wheels_rolling(odometry):
+    """The end errors come from the wheels' own rolling (rolled_end), not from the fit's model: the
+    fit finds the right radius and the left one, each, and the separation, from the nominal odometry
+    and from odometry whose radii differ by 2 %."""
+    runs = [square(T, 4.0, +1), square(T, 4.0, -1), straight(T, 4.0)]
+    measured = [Manoeuvre(u, T, np.zeros(3), (rolled_end(u, T, odometry, TRUTH_UNEQUAL)
+                                               - rolled_end(u, T, odometry, odometry))[:2]) for u in runs]
+    got = fit(measured, odometry)
+    for name in OdometryParams.fields():
+        assert getattr(got, name) == pytest.approx(getattr(TRUTH_UNEQUAL, name), rel=1e-10, abs=0), name
 
 
 def test_a_square_one_way_cannot_separate_the_parameters():

@@ -150,6 +150,11 @@ MUTANTS = [
            "v = np.minimum(v, self.wheel_max * NOMINAL.wheel_radius / (1 + NOMINAL.half_axle * k))",
            "v = np.minimum(v, self.wheel_max * NOMINAL.wheel_radius / (1 + 2 * NOMINAL.half_axle * k))",
            "wheel-speed limit more conservative than the kinematics (the full axle in the outer wheel's speed)"),
+    # odometry calibration
+    Mutant("C1", "dwmr/calibration.py",
+           "w_l = (u[:, 0] - 0.5 * bo * u[:, 1]) / ro_l",
+           "w_l = (u[:, 0] - 0.5 * bo * u[:, 1]) / ro_r",
+           "UMBmark model: the left wheel's speed through the right wheel's radius"),
     # the sweep
     Mutant("S1", "dwmr/sweep.py",
            "if done is not None:",
