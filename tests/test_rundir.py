@@ -172,6 +172,33 @@ def test_a_killed_writers_temporary_is_removed_by_the_next_run_into_that_folder(
     assert not stale.exists() and (mine / "data.txt").read_text() == "mine"
 
 
+def test_a_writer_on_another_host_is_alive_whatever_its_pid_here(cwd, capsys):
+    """On a shared filesystem (a Ray cluster writing into one study folder) a temporary's writer may
+    run on another node, where its pid means nothing here. A pid that is dead on this host, written
+    beside another host's name: the writer counts as alive (with this host's name it does not), its
+    temporary for another run is left whole, and a run into the folder it claims is refused in one
+    line, leaving the temporary as it was."""
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    here, there = os.uname().nodename, "another-node-" + os.uname().nodename
+    assert not rundir.owner_alive({"writer": {"pid": dead.pid, "host": here}})
+    assert rundir.owner_alive({"writer": {"pid": dead.pid, "host": there}})
+    marker = {"format": rundir.FORMAT, "version": 1, "complete": False, "files": {},
+              "writer": {"pid": dead.pid, "host": there}}
+    for name in ("elsewhere", "o"):
+        tmp = cwd / rundir._temp_name(cwd / name, rundir.TEMP_PREFIX)
+        tmp.mkdir()
+        (tmp / "signals.csv").write_text("k\n0\n")
+        (tmp / rundir.MARKER).write_text(json.dumps({**marker, "name": name}))
+    before = tree(cwd)
+    code, err = run_cli(capsys, "--out", "o")
+    assert code == 2 and err.strip().count("\n") == 0
+    assert f"another dwmr run (pid {dead.pid}) is writing it" in err
+    assert tree(cwd) == before
+    assert run_cli(capsys, "--out", "p")[0] == 0  # a run beside them leaves both as they were
+    assert {k: v for k, v in tree(cwd).items() if not k.startswith("p")} == before
+
+
 def test_a_claim_cut_short_before_its_marker_is_removed_and_nothing_that_holds_more(cwd, capsys):
     """A writer killed between the mkdir of its temporary and its marker (both under the folder's
     lock) leaves it empty or holding only the partial marker: the next run into the folder removes
