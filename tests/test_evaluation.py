@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from dwmr.evaluation import model_step_error, path_deviation, performance
+from dwmr.evaluation import SETTLE_M, TRANSIENT_S, model_step_error, path_deviation, performance, transient
 from dwmr.kinematics import step_euler, step_exact
 from dwmr.runlog import RunLog
 from dwmr.spec import RunSpec, simulate
@@ -141,3 +141,33 @@ def test_model_step_error_is_the_plants_departure_from_eq_6_over_one_hold(model)
         gap = np.hypot(*(step_euler(pose[:-1], u[:-1], 0.5) - step_exact(pose[:-1], u[:-1], 0.5))[:, :2].T)
         assert gap.max() > 0.01  # the commands turn: the two models differ by centimetres
         assert model_step_error(log) == pytest.approx(gap.max(), rel=0, abs=1e-12)
+
+
+BAND = SETTLE_M
+
+
+@pytest.mark.parametrize("pos, settled_at", [
+    # dips into the band, leaves it again at sample 4 (twice the band), stays from sample 5
+    ([3 * BAND, 1.5 * BAND, 0.5 * BAND, BAND, 2 * BAND, 0.5 * BAND, BAND, 0.0], 5),
+    ([0.5 * BAND, BAND, 0.0], 0),  # within the band (its edge included) from the first sample
+    ([3 * BAND, 3 * BAND, 0.5 * BAND], 2),  # enters it at the last sample
+    ([3 * BAND, 0.5 * BAND, 0.5 * BAND, 2 * BAND], None),  # outside at the last sample: it never settles
+    ([3 * BAND, 1.5 * BAND], None),
+])
+@pytest.mark.parametrize("T", [0.5, 0.1])
+def test_settling_time_is_the_first_sample_from_which_the_error_stays_in_the_band(pos, settled_at, T):
+    """Hand-made error sequences whose settling sample is known: the first k with |e_j| <= SETTLE_M
+    for every j >= k, reported as k T; None when the last sample is outside."""
+    got = transient(np.array(pos), T)
+    assert got["settling_time_s"] == (None if settled_at is None else settled_at * T)
+    assert got["final_position_error_true"] == pos[-1]
+
+
+def test_the_largest_error_after_the_transient_starts_at_transient_s():
+    """From sample TRANSIENT_S / T on (the sample at 10 s included), and None for a shorter run."""
+    T = 0.5
+    n = round(TRANSIENT_S / T)
+    pos = np.zeros(n + 4)
+    pos[n - 1], pos[n], pos[n + 2] = 5 * BAND, 0.5 * BAND, 0.25 * BAND  # just before 10 s, at 10 s, after
+    assert transient(pos, T)["max_position_error_after_transient"] == 0.5 * BAND
+    assert transient(pos[:n], T)["max_position_error_after_transient"] is None

@@ -145,6 +145,15 @@ MUTANTS = [
            "c = start + R[:, None] * np.column_stack([-np.sin(theta), np.cos(theta)])",
            "c = start + R[:, None] * np.column_stack([np.sin(theta), -np.cos(theta)])",
            "path deviation: arc centre on the wrong side"),
+    # transient metrics
+    Mutant("M1", "dwmr/evaluation.py",
+           "settled = 0 if len(outside) == 0 else outside[-1] + 1",
+           "settled = 0 if len(outside) == 0 else outside[-1]",
+           "settling time: the last sample outside the band taken for the settling sample (one sample early)"),
+    Mutant("M2", "dwmr/evaluation.py",
+           '"settling_time_s": float(settled * T) if settled < len(pos) else None,',
+           '"settling_time_s": float(settled * T),',
+           "settling time: a run that never settles reports a time instead of None"),
     # speed profiles
     Mutant("P1", "dwmr/paths/profile.py",
            "v = np.minimum(v, self.wheel_max * NOMINAL.wheel_radius / (1 + NOMINAL.half_axle * k))",
