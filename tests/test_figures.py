@@ -238,3 +238,52 @@ def test_the_controller_figure_names_the_papers_columns_in_mathtext(synthetic_lo
     n = synthetic_log.samples
     for ax, c in zip(fig.axes, synthetic_log.numeric_columns()):
         assert len(ax.get_lines()[0].get_xdata()) == (n + 1 if figures.COLUMN_LABELS[c][1] else n), c
+
+
+# -- what the panels draw: the run's signals, in the unit each axis states ---------------------------
+
+AXIS_PER_SI = {"mm": 1000.0, "mrad": 1000.0, "m": 1.0, "rad": 1.0, "m/s": 1.0, "rad/s": 1.0, "V": 1.0}
+
+
+def _axis_unit(ax) -> float:
+    """The axis' units per SI unit of its signal, from the [unit] its y label states."""
+    label = ax.get_ylabel()
+    return AXIS_PER_SI[label[label.rindex("[") + 1:label.rindex("]")]]
+
+
+def _drawn(line, t: np.ndarray) -> np.ndarray:
+    """A panel curve's values at the sample times t (a held step ends with its last value repeated)."""
+    x, y = (np.asarray(d, dtype=float) for d in line.get_data())
+    np.testing.assert_array_equal(x[:len(t)], t)
+    assert len(x) in (len(t), len(t) + 1)
+    return y[:len(t)]
+
+
+def test_fig9_draws_each_error_and_its_true_value_in_the_axis_unit(synthetic_log):
+    """Fig. 9: in each panel the odometry curve is the run's e_i and the dashed one the true error,
+    x_true - x_d, both in the axis' stated unit (mm, mrad): a curve 1000x off beside the other fails."""
+    s, t = synthetic_log.signals, synthetic_log.signals["t"]
+    fig = figures.fig9_errors(synthetic_log)
+    rows = [("e1", "x1_true", "x1_d"), ("e2", "x2_true", "x2_d"), ("e3", "theta0_true", "theta0_d")]
+    assert len(fig.axes) == len(rows)
+    for ax, (e, true, desired) in zip(fig.axes, rows):
+        unit = _axis_unit(ax)
+        assert unit == 1000.0, ax.get_ylabel()  # mm and mrad
+        lines = {ln.get_label(): ln for ln in ax.get_lines()}
+        np.testing.assert_allclose(_drawn(lines["odometry"], t), unit * s[e], rtol=1e-15, atol=0)
+        np.testing.assert_allclose(_drawn(lines["true"], t), unit * (s[true] - s[desired]), rtol=1e-15, atol=0)
+
+
+@pytest.mark.parametrize("draw, columns", [
+    (figures.fig7_inputs, ["w1", "w2"]),
+    (figures.controller_signals, None),  # the run's numeric controller columns
+])
+def test_each_time_series_panel_draws_its_column_in_the_axis_unit(synthetic_log, draw, columns):
+    s, t = synthetic_log.signals, synthetic_log.signals["t"]
+    columns = columns or list(synthetic_log.numeric_columns())
+    fig = draw(synthetic_log)
+    assert len(fig.axes) == len(columns)
+    for ax, c in zip(fig.axes, columns):
+        curve = ax.get_lines()[0]
+        expected = _axis_unit(ax) * np.asarray(s[c], dtype=float)
+        np.testing.assert_allclose(_drawn(curve, t), expected, rtol=1e-15, atol=0)

@@ -169,6 +169,11 @@ MUTANTS = [
            'if who.get("host") != socket.gethostname() or not isinstance(pid, int) or pid <= 0:',
            "if not isinstance(pid, int) or pid <= 0:",
            "temporary's owner check: the pid alone, a writer on another host taken for dead and its temporary removed"),
+    # figures
+    Mutant("F1", "dwmr/figures.py",
+           'Row("e3", r"$e_3 = \\theta_0 - \\theta_{0d}$ [mrad]", "tab:green", False, "odometry", 1000.0, true.get("e3"))]',
+           'Row("e3", r"$e_3 = \\theta_0 - \\theta_{0d}$ [mrad]", "tab:green", False, "odometry", 1.0, true.get("e3"))]',
+           "Fig. 9: the heading panel's odometry curve in rad on its mrad axis (1000x too small)"),
     # the sweep
     Mutant("S1", "dwmr/sweep.py",
            "if done is not None:",
