@@ -15,7 +15,8 @@ import pytest
 
 from dwmr import rundir
 from dwmr.spec import RunSpec
-from dwmr.sweep import STUDY_MARKER, run_id, sweep, sweep_lock
+from dwmr import sweep as sweep_module
+from dwmr.sweep import STUDY_MARKER, Interrupted, run_id, sweep, sweep_lock
 
 
 def specs(n: int = 3):
@@ -71,6 +72,29 @@ def test_a_workers_watchdog_thread_blocks_the_stop_signals_and_its_main_thread_d
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split("\n")[0] == "[2, 15] []"
+
+
+def test_a_run_finished_as_the_stop_came_gets_its_row(tmp_path, monkeypatch):
+    """The race behind an intermittent Ctrl-C test, made to happen every time: a worker finishes a
+    run (complete on disk) and the stop comes before its row reaches the sweep. The interrupted
+    sweep reads that run back from disk: a row for every finished run, the one the worker would have
+    sent, and none for the run that never started."""
+    sent = []
+
+    def runner(jobs, index, workers, address):
+        sent.append(sweep_module._run_one(*jobs[0]))
+        yield index[0], sent[0]
+        sent.append(sweep_module._run_one(*jobs[1]))  # finished on disk ...
+        raise KeyboardInterrupt  # ... and the stop comes before its row
+
+    monkeypatch.setattr(sweep_module, "_run_processes", runner)
+    with pytest.raises(Interrupted) as stopped:
+        sweep(specs(3), tmp_path / "s", workers=2, progress=False)
+    rows = stopped.value.rows
+    assert rows[0] == sent[0] and rows[2] is None
+    assert rows[1] is not None and rows[1]["failure"] == ""  # the run itself succeeded
+    assert rows[1] == sent[1]
+    assert str(stopped.value) == "interrupted: 2 of 3 runs finished and kept"
 
 
 def test_a_second_sweep_on_one_folder_is_refused_in_one_line(tmp_path):
