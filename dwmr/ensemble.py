@@ -69,9 +69,9 @@ class Spread:
 
     def text(self, scale: float = 1.0, digits: int = 3) -> str:
         """'8.46 (8.11-10.7)' in units of 1/scale, marked '*' when sensitive; the median alone
-        when the ensemble has one member or does not move."""
+        when the ensemble has one member or its range does not show at these digits."""
         f = lambda v: f"{v * scale:.{digits}g}"
-        if self.n == 1 or self.lo == self.hi:
+        if self.n == 1 or f(self.lo) == f(self.hi):  # no spread at these digits
             return f(self.median)
         return f"{f(self.median)} ({f(self.lo)}-{f(self.hi)}){MARK if self.sensitive else ''}"
 

@@ -8,8 +8,9 @@ missed-count and slip-patch faults (the same levels and seeds, experiments/robus
 first two levels and SEEDS seeds), the robot is calibrated (DIR/calibrations), then every registered design
 drives the paper path at T = 0.5 s with the nominal and with the calibrated odometry. Writes
 DIR/calibrations.csv (fitted values against the simulated geometry), DIR/results.csv (a row per
-run, column `calibrated`), DIR/summary.csv and DIR/results.md (median and maximum true position
-error over seeds).
+run, column `calibrated`), DIR/summary.csv and DIR/results.md (median and min-max of the true
+position error over each cell's runs: its seeds, each run as a round-off ensemble, --ensemble N,
+default 5; the calibrations themselves are one per robot).
 """
 from __future__ import annotations
 
@@ -25,7 +26,9 @@ from dwmr.arguments import Parser, count
 from dwmr.calibrate import calibrate, simulated_truth
 from dwmr.registry import CONTROLLERS
 from dwmr.spec import RunSpec
-from dwmr.sweep import Interrupted, run_study, study_folder, write_table
+from dwmr.ensemble import LEGEND, Spread
+from dwmr.sweep import Interrupted, ensemble_argument, run_study, study_folder, write_table
+from dwmr.versions import produced_by
 
 T = 0.5
 PATH = "paper"
@@ -64,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quick", action="store_true", help="a small grid (one radius fault, two designs)")
     p.add_argument("--workers", type=count(1, "processes", maximum=256), default=None,
                    help="worker processes (default: all cores)")
+    ensemble_argument(p)
     args = p.parse_args(argv)
     axes = QUICK if args.quick else FULL
     controllers = axes["controllers"] or CONTROLLERS.names()
@@ -96,9 +100,10 @@ def main(argv: list[str] | None = None) -> int:
         write_table(rows, name("results.csv"))
         summary = summarise(rows)
         write_table(summary, name("summary.csv"))
-        name("results.md").write_text(markdown(summary, controllers))
+        name("results.md").write_text(markdown(summary, controllers, (r.get("versions") for r in rows)))
 
-    return run_study(p.prog, out, specs, labels, tables, workers=args.workers, progress=sys.stderr.isatty())
+    return run_study(p.prog, out, specs, labels, tables, ensemble=args.ensemble, workers=args.workers,
+                     progress=sys.stderr.isatty())
 
 
 def summarise(rows: list[dict]) -> list[dict]:
@@ -108,20 +113,21 @@ def summarise(rows: list[dict]) -> list[dict]:
             for row in study.summarise([r for r in rows if r["calibrated"] == c])]
 
 
-def markdown(summary: list[dict], controllers) -> str:
-    """Median (max) over seeds, mm: nominal odometry -> calibrated, one column per design."""
+def markdown(summary: list[dict], controllers, versions) -> str:
+    """Median (min-max) over the runs, mm: nominal odometry -> calibrated, one column per design."""
     def cell(fault, level, c):
         s = {x["calibrated"]: x for x in summary if (x["fault"], x["level"], x["design"]) == (fault, level, c)}
 
         def mm(x):
             if x is None:
                 return "-"  # not run (a partial table)
-            return "failed" if np.isnan(x["median"]) else f"{1000 * x['median']:.3g} ({1000 * x['max']:.3g})"
+            ok = round(x["runs"] * (1 - x["failure_rate"]))
+            return "failed" if ok == 0 else Spread(x["median"], x["min"], x["max"], ok).text(1000)
 
         return f"{mm(s.get(False))} -> {mm(s.get(True))}"
 
     lines = ["# Calibrated robustness", "", f"MuJoCo plant, {PATH} path, T = {T} s. Max true position error, mm: "
-             "median (max) over seeds, nominal odometry -> calibrated.", "",
+             "nominal odometry -> calibrated. " + LEGEND, "", produced_by(versions), "",
              "| fault | level | " + " | ".join(controllers) + " |", "|---|---|" + "---|" * len(controllers)]
     for fault, level in dict.fromkeys((s["fault"], s["level"]) for s in summary):
         lines.append(f"| {fault} | {level:g} | " + " | ".join(cell(fault, level, c) for c in controllers) + " |")

@@ -59,6 +59,7 @@ def test_a_cell_reads_median_then_range_and_is_marked_when_sensitive():
     assert Spread(8.46e-3, 8.11e-3, 10.69e-3, 5).text(1e3) == f"8.46 (8.11-10.7){MARK}"
     assert Spread(8.46e-3, 8.45e-3, 8.47e-3, 5).text(1e3) == "8.46 (8.45-8.47)"
     assert Spread(4.0, 4.0, 4.0, 5).text() == "4" and Spread(4.0, 3.0, 5.0, 1).text() == "4"
+    assert Spread(4.0, 3.9999, 4.0001, 5).text() == "4"  # a range that does not show at 3 digits
 
 
 def test_a_runs_ensemble_files_agree_with_each_member_run_alone(tmp_path):
