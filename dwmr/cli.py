@@ -135,6 +135,9 @@ def parser(help_wanted: bool = True) -> argparse.ArgumentParser:
     s.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
     s.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
     s.add_argument("--force", action="store_true", help="recompute every run, finished or not")
+    s.add_argument("--ensemble", type=count(1, "runs", maximum=1000), default=1, metavar="N",
+                   help="run every grid point as N members of its round-off ensemble (column member; "
+                        "default 1: one run a point; the studies and dwmr run use 5)")
     sub.add_parser("versions", help="dwmr's, Python's and every dependency's version, and which differ from the "
                                     "lock (dwmr/constraints.txt) the documented figures were produced with")
     for name, what in PASSTHROUGH.items():
@@ -231,7 +234,8 @@ def run_grid(args: argparse.Namespace) -> int:
         print(f"dwmr: error: {exc}", file=sys.stderr)
         return 2
     return run_study("dwmr sweep", out, specs, [{} for _ in specs],
-                     lambda rows, name: write_table(rows, name("results.csv")), workers=args.workers,
+                     lambda rows, name: write_table(rows, name("results.csv")), ensemble=args.ensemble,
+                     workers=args.workers,
                      rrd=not args.no_rrd, figures=not args.no_figures, progress=sys.stderr.isatty(),
                      force=args.force)
 

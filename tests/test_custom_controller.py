@@ -164,6 +164,14 @@ def test_the_readme_grid_runs_through_dwmr_sweep_on_both_plants(work):
         check_run_dir(out / "runs" / r["run"])
     res = dwmr("sweep", "grid.toml", "--out", str(out), "--workers", "2", cwd=work)  # nothing left to run
     assert res.returncode == 0 and "4 runs (0 failed)" in res.stdout
+    # an ensemble of two: member 0 of each point is the run already made, member 1 is new
+    res = dwmr("sweep", "grid.toml", "--out", str(out), "--workers", "2", "--ensemble", "2", cwd=work)
+    assert res.returncode == 0 and "8 runs (0 failed)" in res.stdout
+    assert "8 runs: 4 finished and reused, 4 to run" in res.stderr
+    with open(out / "results.csv") as fh:
+        members = sorted((r["plant"], json.loads(r["controller_options"])["gain"], r["member"]) for r in csv.DictReader(fh))
+    assert members == sorted((p, g, m) for p, g in [("kinematic", 0.5), ("kinematic", 0.8), ("mujoco", 0.5),
+                                                    ("mujoco", 0.8)] for m in "01")
 
 
 def test_the_readme_python_api_block_runs(tmp_path, monkeypatch):
