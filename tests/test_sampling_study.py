@@ -1,6 +1,7 @@
 """The sampling-period study: its claims on the kinematic plant, and the quick study end to end."""
 import csv
 import importlib.util
+import math
 import sys
 from pathlib import Path
 
@@ -18,6 +19,19 @@ def load_study():
     sys.modules[spec.name] = module  # its dataclasses look their module up
     spec.loader.exec_module(module)
     return module
+
+
+def shown(values, scale=1000.0):
+    """A cell as the tables should show it, computed here from the runs' values: the median alone
+    when every run agrees, else 'median (min-max)', '*' when max - min exceeds 5 % of |median|."""
+    values = sorted(values)
+    n = len(values)
+    median = values[n // 2] if n % 2 else (values[n // 2 - 1] + values[n // 2]) / 2
+    f = lambda v: f"{scale * v:.3g}"
+    if values[0] == values[-1]:
+        return f(median)
+    mark = "*" if values[-1] - values[0] > 0.05 * abs(median) else ""
+    return f"{f(median)} ({f(values[0])}-{f(values[-1])}){mark}"
 
 
 def kinematic_error(study, design, path, T):
@@ -81,14 +95,21 @@ def test_the_baseline_ratio_skips_cells_without_a_baseline_and_counts_a_failed_d
 
 
 def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scenario(tmp_path):
+    """On an ensemble of two (members 0 and 1; the tuning runs one member each): every cell of the
+    tables the median and range of the CSV's runs of that cell."""
     study = load_study()
-    assert study.main(["--out", str(tmp_path), "--quick", "--workers", "2"]) == 0
+    assert study.main(["--out", str(tmp_path), "--quick", "--workers", "1", "--ensemble", "2"]) == 0
     with open(tmp_path / "results.csv") as fh:
         rows = list(csv.DictReader(fh))
     for col in ("design", "feedforward", "gains", "lambda", "scenario", "seed", "controller", "plant", "path", "T",
                 "max_position_error_true", "settling_time_s", "max_position_error_after_transient",
-                "final_position_error_true", "effort", "sat_time_s", "max_model_step_error", "switches", "failure"):
+                "final_position_error_true", "effort", "sat_time_s", "max_model_step_error", "switches", "failure",
+                "member", "versions"):
         assert col in rows[0], col
+    # every evaluation run twice, as members 0 and 1, with the same labels
+    runs = lambda m: sorted((r["design"], r["gains"], r["scenario"], r["plant"], r["path"], r["T"], r["seed"])
+                            for r in rows if r["member"] == m)
+    assert {r["member"] for r in rows} == {"0", "1"} and runs("0") == runs("1") and len(rows) == 2 * len(runs("0"))
     q = study.QUICK
     assert {r["design"] for r in rows} == set(q["designs"])
     assert {r["gains"] for r in rows} == {"matched", "paper", "tuned"}
@@ -102,16 +123,42 @@ def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scena
     with open(tmp_path / "tuning.csv") as fh:
         training = list(csv.DictReader(fh))
     assert {r["path"] for r in training} == {"circle"} and len(training) == len(q["grid"]) * len(q["designs"])
+    assert {r["member"] for r in training} == {"0"}  # tuning: the runs as specified, one member each
     # commutation counts only for the designs that commute
     assert all(r["switches"] == "" for r in rows if r["design"] != "exact")
     assert all(r["failure"] == "" for r in rows if r["design"] != "exact")
     md = (tmp_path / "results.md").read_text()
     assert "Best design per (path, T, scenario)" in md and "| exact_point | matched |" in md
-    # the plant's departure from eq. 6 within one hold, the CSV's value in its table (one T: one column)
-    departures = md.split("departure from the exact model within one hold")[1].split("\n\n**")[0]
+    assert "| best vs 2nd |" in md
+    from dwmr.ensemble import LEGEND
+    from dwmr.versions import produced_by
+
+    assert md.count(LEGEND) == 1 and produced_by(r["versions"] for r in rows) in md
+    assert md.count("Produced with python ") == 1
+    # the runs of a cell (one T: one column): both members, and the seeds in the noise scenario
+    cells: dict = {}
     for r in rows:
-        if (r["design"], r["gains"], r["scenario"], r["plant"]) == ("exact_point", "matched", "zero_error", "mujoco"):
-            assert f"| exact_point | {r['path']} | {study.fmt(float(r['max_model_step_error']))} |" in departures
+        cells.setdefault((r["design"], r["gains"], r["scenario"], r["plant"], r["path"]), []).append(r)
+    assert all(len(rs) == 2 for rs in cells.values())  # the quick grid has one seed
+    # the max true position error tables: the median and range of the cell's runs
+    sections = {s.split("**")[0]: s for s in md.split("\n**")}
+    for (d, gn, scenario, plant, path), rs in cells.items():
+        text = "failed" if any(r["failure"] for r in rs) else shown([float(r["max_position_error_true"]) for r in rs])
+        assert f"| {d} | {gn} | {text} |" in sections[f"{path}, {plant}, {scenario}"], (d, gn, scenario, plant, path)
+    # the plant's departure from eq. 6 within one hold, and the transients: the same over the runs
+    departures = md.split("departure from the exact model within one hold")[1].split("\n\n**")[0]
+    transients = md.split("**initial error (0.05 m, -0.05 m, 0.1 rad), mujoco, matched gains**")[1].split("\n\n**")[0]
+    for path in q["paths"]:
+        rs = cells[("exact_point", "matched", "zero_error", "mujoco", path)]
+        assert f"| exact_point | {path} | {shown([float(r['max_model_step_error']) for r in rs])} |" in departures
+        rs = cells[("exact_point", "matched", "initial_error", "mujoco", path)]
+        settle = [float(r["settling_time_s"]) if r["settling_time_s"] else math.nan for r in rs]
+        never = sum(map(math.isnan, settle))
+        figures = [shown([float(r["max_position_error_true"]) for r in rs]),
+                   "never" if never == 2 else "never in 1 of 2" if never else shown(settle, 1),
+                   shown([float(r["max_position_error_after_transient"]) for r in rs]),
+                   shown([float(r["effort"]) for r in rs], 1), shown([float(r["sat_time_s"]) for r in rs], 1)]
+        assert f"| exact_point | {path} | {' / '.join(figures)} |" in transients
     assert "| within 1.2x of the best baseline" in (tmp_path / "targets.md").read_text()
     for path in q["paths"]:
         assert (tmp_path / f"error_vs_T_{path}.png").stat().st_size > 10_000
@@ -120,7 +167,7 @@ def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scena
     (tmp_path / "results.md").unlink()
     assert study.main(["--out", str(tmp_path), "--report"]) == 0
     assert (tmp_path / "results.md").read_text() == md
-    assert study.main(["--out", str(tmp_path), "--quick", "--workers", "2"]) == 0
+    assert study.main(["--out", str(tmp_path), "--quick", "--workers", "1", "--ensemble", "2"]) == 0
     assert stamps == {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").glob("*/metrics.json")}
 
 
