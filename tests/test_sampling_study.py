@@ -94,6 +94,72 @@ def test_the_baseline_ratio_skips_cells_without_a_baseline_and_counts_a_failed_d
     assert not last["within 1.2x of the best baseline at every (path, T, scenario)"]
 
 
+def ensemble_rows(errors: dict[str, list[float]], scenario="zero_error", path="circle"):
+    """Hand-made rows: per design its members' max true position errors (members 0, 1, ...)."""
+    return [{"design": design, "gains": "matched", "scenario": scenario, "plant": "mujoco", "path": path, "T": 0.5,
+             "member": m, "failure": "", "max_position_error_true": e}
+            for design, members in errors.items() for m, e in enumerate(members)]
+
+
+def test_best_designs_ranks_by_the_median_and_marks_overlapping_ranges_as_ties():
+    """The best is the smallest median, not the smallest run; best and 2nd, and a design and the
+    best baseline, are a tie where their min-max ranges overlap; the ratio is median / median."""
+    study = load_study()
+    # kanayama's median 0.006 is the best though exact_robust has the smallest run; the ranges overlap
+    rows = ensemble_rows({"kanayama, held": [0.005, 0.006, 0.007], "exact_robust": [0.001, 0.009, 0.010]})
+    md, (row,) = study.best_designs(rows)
+    assert row["best"][1:] == ("kanayama, held", "matched") and row["second"][1] == "exact_robust"
+    assert row["best_tie"] is True and row["exact_robust_tie"] is True
+    assert row["exact_robust"] == pytest.approx(0.009 / 0.006, rel=1e-12)
+    assert row["exact_point"] is not None and math.isinf(row["exact_point"]) and row["exact_point_tie"] is None
+    assert ("| circle | 0.5 | zero_error | kanayama, held (matched) 6 (5-7)* | exact_robust (matched) 9 (1-10)* | "
+            "tie | kanayama, held (matched) 6 (5-7)* | 1.50, tie | inf |") in md
+    # ranges apart (0.0040-0.0041 against 0.0045-0.0046): neither pair is a tie
+    rows = ensemble_rows({"kanayama, held": [0.0040, 0.0041], "exact_robust": [0.0046, 0.0045]})
+    md, (row,) = study.best_designs(rows)
+    assert row["best"][1] == "kanayama, held" and row["best_tie"] is False and row["exact_robust_tie"] is False
+    assert row["exact_robust"] == pytest.approx(((0.0045 + 0.0046) / 2) / ((0.0040 + 0.0041) / 2), rel=1e-12)
+    assert "| apart | " in md and "| 1.12, apart | inf |" in md
+    # ranges that only touch overlap (lo of one = hi of the other): a tie
+    _, (row,) = study.best_designs(ensemble_rows({"mpc": [0.003, 0.004], "exact_robust": [0.004, 0.005]}))
+    assert row["best_tie"] is True and row["exact_robust_tie"] is True
+    # one design alone: no 2nd, nothing to tie
+    _, (row,) = study.best_designs(ensemble_rows({"exact_robust": [0.004, 0.005]}))
+    assert row["second"] is None and row["best_tie"] is None and row["exact_robust"] is None
+
+
+def test_a_target_holds_on_the_median_and_names_a_range_that_crosses_the_bound():
+    study = load_study()
+    # zero error, circle, T = 0.5 s: bound 1 cm; median 9.5 mm within, the max 11 mm beyond
+    rows = ensemble_rows({"exact_robust": [0.009, 0.0095, 0.011]})
+    (name, ok, numbers), *_ = study.targets(rows, "exact_robust")
+    assert name.startswith("zero error") and ok
+    assert numbers == "1 cells; all within; the range crosses the bound at circle T = 0.5: 9.5 (9-11)* mm against 10 mm"
+    rows = ensemble_rows({"exact_robust": [0.009, 0.0105, 0.011]})  # median 10.5 mm: missed
+    (name, ok, numbers), *_ = study.targets(rows, "exact_robust")
+    assert not ok and numbers == "1 cells; circle T = 0.5: 10.5 (9-11)* mm > 10 mm"
+
+
+def test_read_rows_reads_a_results_csv_from_before_ensembles(tmp_path):
+    """A results.csv without `member` and `versions` (written before round-off ensembles): its runs
+    are members 0, their versions unrecorded, and the report is written from it."""
+    study = load_study()
+    old = tmp_path / "results.csv"
+    cols = ["design", "gains", "scenario", "plant", "path", "T", "seed", "max_position_error_true",
+            "final_position_error_true", "settling_time_s", "max_position_error_after_transient", "effort",
+            "sat_time_s", "max_model_step_error", "failure"]
+    with open(old, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        w.writerow(["exact_robust", "matched", "initial_error", "mujoco", "circle", "0.5", "", "0.07", "0.002", "",
+                    "0.003", "0.1", "0", "0.0001", ""])
+    (row,) = study.read_rows(old)
+    assert row["member"] == 0 and row["versions"] == "" and math.isnan(row["settling_time_s"])
+    study.report(old, lambda base: tmp_path / base)
+    md = (tmp_path / "results.md").read_text()
+    assert "Versions: not recorded" in md and "| exact_robust | circle | 70 / never / 3 / 0.1 / 0 |" in md
+
+
 def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scenario(tmp_path):
     """On an ensemble of two (members 0 and 1; the tuning runs one member each): every cell of the
     tables the median and range of the CSV's runs of that cell."""
