@@ -1,6 +1,7 @@
 """The sampling-period study: its claims on the kinematic plant, and the quick study end to end."""
 import csv
 import importlib.util
+import math
 import sys
 from pathlib import Path
 
@@ -18,6 +19,19 @@ def load_study():
     sys.modules[spec.name] = module  # its dataclasses look their module up
     spec.loader.exec_module(module)
     return module
+
+
+def shown(values, scale=1000.0):
+    """A cell as the tables should show it, computed here from the runs' values: the median alone
+    when every run agrees, else 'median (min-max)', '*' when max - min exceeds 5 % of |median|."""
+    values = sorted(values)
+    n = len(values)
+    median = values[n // 2] if n % 2 else (values[n // 2 - 1] + values[n // 2]) / 2
+    f = lambda v: f"{scale * v:.3g}"
+    if values[0] == values[-1]:
+        return f(median)
+    mark = "*" if values[-1] - values[0] > 0.05 * abs(median) else ""
+    return f"{f(median)} ({f(values[0])}-{f(values[-1])}){mark}"
 
 
 def kinematic_error(study, design, path, T):
@@ -80,15 +94,88 @@ def test_the_baseline_ratio_skips_cells_without_a_baseline_and_counts_a_failed_d
     assert not last["within 1.2x of the best baseline at every (path, T, scenario)"]
 
 
-def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scenario(tmp_path):
+def ensemble_rows(errors: dict[str, list[float]], scenario="zero_error", path="circle"):
+    """Hand-made rows: per design its members' max true position errors (members 0, 1, ...)."""
+    return [{"design": design, "gains": "matched", "scenario": scenario, "plant": "mujoco", "path": path, "T": 0.5,
+             "member": m, "failure": "", "max_position_error_true": e}
+            for design, members in errors.items() for m, e in enumerate(members)]
+
+
+def test_best_designs_ranks_by_the_median_and_marks_overlapping_ranges_as_ties():
+    """The best is the smallest median, not the smallest run; best and 2nd, and a design and the
+    best baseline, are a tie where their min-max ranges overlap; the ratio is median / median."""
     study = load_study()
-    assert study.main(["--out", str(tmp_path), "--quick", "--workers", "2"]) == 0
+    # kanayama's median 0.006 is the best though exact_robust has the smallest run; the ranges overlap
+    rows = ensemble_rows({"kanayama, held": [0.005, 0.006, 0.007], "exact_robust": [0.001, 0.009, 0.010]})
+    md, (row,) = study.best_designs(rows)
+    assert row["best"][1:] == ("kanayama, held", "matched") and row["second"][1] == "exact_robust"
+    assert row["best_tie"] is True and row["exact_robust_tie"] is True
+    assert row["exact_robust"] == pytest.approx(0.009 / 0.006, rel=1e-12)
+    assert row["exact_point"] is not None and math.isinf(row["exact_point"]) and row["exact_point_tie"] is None
+    assert ("| circle | 0.5 | zero_error | kanayama, held (matched) 6 (5-7)* | exact_robust (matched) 9 (1-10)* | "
+            "tie | kanayama, held (matched) 6 (5-7)* | 1.50, tie | inf |") in md
+    # ranges apart (0.0040-0.0041 against 0.0045-0.0046): neither pair is a tie
+    rows = ensemble_rows({"kanayama, held": [0.0040, 0.0041], "exact_robust": [0.0046, 0.0045]})
+    md, (row,) = study.best_designs(rows)
+    assert row["best"][1] == "kanayama, held" and row["best_tie"] is False and row["exact_robust_tie"] is False
+    assert row["exact_robust"] == pytest.approx(((0.0045 + 0.0046) / 2) / ((0.0040 + 0.0041) / 2), rel=1e-12)
+    assert "| apart | " in md and "| 1.12, apart | inf |" in md
+    # ranges that only touch overlap (lo of one = hi of the other): a tie
+    _, (row,) = study.best_designs(ensemble_rows({"mpc": [0.003, 0.004], "exact_robust": [0.004, 0.005]}))
+    assert row["best_tie"] is True and row["exact_robust_tie"] is True
+    # one design alone: no 2nd, nothing to tie
+    _, (row,) = study.best_designs(ensemble_rows({"exact_robust": [0.004, 0.005]}))
+    assert row["second"] is None and row["best_tie"] is None and row["exact_robust"] is None
+
+
+def test_a_target_holds_on_the_median_and_names_a_range_that_crosses_the_bound():
+    study = load_study()
+    # zero error, circle, T = 0.5 s: bound 1 cm; median 9.5 mm within, the max 11 mm beyond
+    rows = ensemble_rows({"exact_robust": [0.009, 0.0095, 0.011]})
+    (name, ok, numbers), *_ = study.targets(rows, "exact_robust")
+    assert name.startswith("zero error") and ok
+    assert numbers == "1 cells; all within; the range crosses the bound at circle T = 0.5: 9.5 (9-11)* mm against 10 mm"
+    rows = ensemble_rows({"exact_robust": [0.009, 0.0105, 0.011]})  # median 10.5 mm: missed
+    (name, ok, numbers), *_ = study.targets(rows, "exact_robust")
+    assert not ok and numbers == "1 cells; circle T = 0.5: 10.5 (9-11)* mm > 10 mm"
+
+
+def test_read_rows_reads_a_results_csv_from_before_ensembles(tmp_path):
+    """A results.csv without `member` and `versions` (written before round-off ensembles): its runs
+    are members 0, their versions unrecorded, and the report is written from it."""
+    study = load_study()
+    old = tmp_path / "results.csv"
+    cols = ["design", "gains", "scenario", "plant", "path", "T", "seed", "max_position_error_true",
+            "final_position_error_true", "settling_time_s", "max_position_error_after_transient", "effort",
+            "sat_time_s", "max_model_step_error", "failure"]
+    with open(old, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        w.writerow(["exact_robust", "matched", "initial_error", "mujoco", "circle", "0.5", "", "0.07", "0.002", "",
+                    "0.003", "0.1", "0", "0.0001", ""])
+    (row,) = study.read_rows(old)
+    assert row["member"] == 0 and row["versions"] == "" and math.isnan(row["settling_time_s"])
+    study.report(old, lambda base: tmp_path / base)
+    md = (tmp_path / "results.md").read_text()
+    assert "Versions: not recorded" in md and "| exact_robust | circle | 70 / never / 3 / 0.1 / 0 |" in md
+
+
+def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scenario(tmp_path):
+    """On an ensemble of two (members 0 and 1; the tuning runs one member each): every cell of the
+    tables the median and range of the CSV's runs of that cell."""
+    study = load_study()
+    assert study.main(["--out", str(tmp_path), "--quick", "--workers", "1", "--ensemble", "2"]) == 0
     with open(tmp_path / "results.csv") as fh:
         rows = list(csv.DictReader(fh))
     for col in ("design", "feedforward", "gains", "lambda", "scenario", "seed", "controller", "plant", "path", "T",
                 "max_position_error_true", "settling_time_s", "max_position_error_after_transient",
-                "final_position_error_true", "effort", "sat_time_s", "max_model_step_error", "switches", "failure"):
+                "final_position_error_true", "effort", "sat_time_s", "max_model_step_error", "switches", "failure",
+                "member", "versions"):
         assert col in rows[0], col
+    # every evaluation run twice, as members 0 and 1, with the same labels
+    runs = lambda m: sorted((r["design"], r["gains"], r["scenario"], r["plant"], r["path"], r["T"], r["seed"])
+                            for r in rows if r["member"] == m)
+    assert {r["member"] for r in rows} == {"0", "1"} and runs("0") == runs("1") and len(rows) == 2 * len(runs("0"))
     q = study.QUICK
     assert {r["design"] for r in rows} == set(q["designs"])
     assert {r["gains"] for r in rows} == {"matched", "paper", "tuned"}
@@ -102,16 +189,42 @@ def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scena
     with open(tmp_path / "tuning.csv") as fh:
         training = list(csv.DictReader(fh))
     assert {r["path"] for r in training} == {"circle"} and len(training) == len(q["grid"]) * len(q["designs"])
+    assert {r["member"] for r in training} == {"0"}  # tuning: the runs as specified, one member each
     # commutation counts only for the designs that commute
     assert all(r["switches"] == "" for r in rows if r["design"] != "exact")
     assert all(r["failure"] == "" for r in rows if r["design"] != "exact")
     md = (tmp_path / "results.md").read_text()
     assert "Best design per (path, T, scenario)" in md and "| exact_point | matched |" in md
-    # the plant's departure from eq. 6 within one hold, the CSV's value in its table (one T: one column)
-    departures = md.split("departure from the exact model within one hold")[1].split("\n\n**")[0]
+    assert "| best vs 2nd |" in md
+    from dwmr.ensemble import LEGEND
+    from dwmr.versions import produced_by
+
+    assert md.count(LEGEND) == 1 and produced_by(r["versions"] for r in rows) in md
+    assert md.count("Produced with python ") == 1
+    # the runs of a cell (one T: one column): both members, and the seeds in the noise scenario
+    cells: dict = {}
     for r in rows:
-        if (r["design"], r["gains"], r["scenario"], r["plant"]) == ("exact_point", "matched", "zero_error", "mujoco"):
-            assert f"| exact_point | {r['path']} | {study.fmt(float(r['max_model_step_error']))} |" in departures
+        cells.setdefault((r["design"], r["gains"], r["scenario"], r["plant"], r["path"]), []).append(r)
+    assert all(len(rs) == 2 for rs in cells.values())  # the quick grid has one seed
+    # the max true position error tables: the median and range of the cell's runs
+    sections = {s.split("**")[0]: s for s in md.split("\n**")}
+    for (d, gn, scenario, plant, path), rs in cells.items():
+        text = "failed" if any(r["failure"] for r in rs) else shown([float(r["max_position_error_true"]) for r in rs])
+        assert f"| {d} | {gn} | {text} |" in sections[f"{path}, {plant}, {scenario}"], (d, gn, scenario, plant, path)
+    # the plant's departure from eq. 6 within one hold, and the transients: the same over the runs
+    departures = md.split("departure from the exact model within one hold")[1].split("\n\n**")[0]
+    transients = md.split("**initial error (0.05 m, -0.05 m, 0.1 rad), mujoco, matched gains**")[1].split("\n\n**")[0]
+    for path in q["paths"]:
+        rs = cells[("exact_point", "matched", "zero_error", "mujoco", path)]
+        assert f"| exact_point | {path} | {shown([float(r['max_model_step_error']) for r in rs])} |" in departures
+        rs = cells[("exact_point", "matched", "initial_error", "mujoco", path)]
+        settle = [float(r["settling_time_s"]) if r["settling_time_s"] else math.nan for r in rs]
+        never = sum(map(math.isnan, settle))
+        figures = [shown([float(r["max_position_error_true"]) for r in rs]),
+                   "never" if never == 2 else "never in 1 of 2" if never else shown(settle, 1),
+                   shown([float(r["max_position_error_after_transient"]) for r in rs]),
+                   shown([float(r["effort"]) for r in rs], 1), shown([float(r["sat_time_s"]) for r in rs], 1)]
+        assert f"| exact_point | {path} | {' / '.join(figures)} |" in transients
     assert "| within 1.2x of the best baseline" in (tmp_path / "targets.md").read_text()
     for path in q["paths"]:
         assert (tmp_path / f"error_vs_T_{path}.png").stat().st_size > 10_000
@@ -120,7 +233,7 @@ def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scena
     (tmp_path / "results.md").unlink()
     assert study.main(["--out", str(tmp_path), "--report"]) == 0
     assert (tmp_path / "results.md").read_text() == md
-    assert study.main(["--out", str(tmp_path), "--quick", "--workers", "2"]) == 0
+    assert study.main(["--out", str(tmp_path), "--quick", "--workers", "1", "--ensemble", "2"]) == 0
     assert stamps == {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").glob("*/metrics.json")}
 
 
