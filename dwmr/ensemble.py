@@ -24,6 +24,7 @@ ROUNDOFF = 1e-9  # m (x1, x2) and rad (heading): the scale of a member's initial
 SEED = 20261219  # with the member number, the seed of its draws (numpy's PCG64: the same on every machine)
 DEFAULT_MEMBERS = 5  # `dwmr run`'s ensemble, and the studies'
 SENSITIVE = 0.05  # a spread above this fraction of the median is marked
+FLOOR = 10 * ROUNDOFF  # ... unless it is no wider than this: then it is the members' offsets themselves
 MARK = "*"
 
 
@@ -61,7 +62,9 @@ class Spread:
 
     @property
     def sensitive(self) -> bool:
-        return self.relative > SENSITIVE
+        """A spread above SENSITIVE of the median, and wider than the perturbation itself could
+        make it (FLOOR): the 1e-9 offsets of an exact design's kinematic runs are not amplification."""
+        return self.relative > SENSITIVE and self.hi - self.lo > FLOOR
 
     def tie(self, other: Spread) -> bool:
         """Whether the two ranges overlap: neither figure is then better than the other."""

@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from dwmr.ensemble import MARK, ROUNDOFF, SENSITIVE, Spread, check_members, offset, spread
+from dwmr.ensemble import FLOOR, MARK, ROUNDOFF, SENSITIVE, Spread, check_members, offset, spread
 from dwmr.metrics import FIGURES
 from dwmr.spec import RunSpec, execute
 
@@ -48,6 +48,9 @@ def test_spread_is_median_min_max_of_the_finite_values():
     edge = Spread(1.0, 1.0, 1.0 + 0.9 * SENSITIVE, 5)
     assert not edge.sensitive and Spread(1.0, 1.0, 1.0 + 2 * SENSITIVE, 5).sensitive
     assert Spread(0.0, -1.0, 1.0, 3).relative == math.inf
+    # an exact design on the kinematic plant: member 0 at round-off, the others at their own offset
+    offsets = Spread(1.3e-9, 1e-16, 2.7e-9, 5)
+    assert offsets.relative > 1 and not offsets.sensitive and Spread(1e-7, 1e-16, 2e-7, 5).sensitive
 
 
 def test_ties_are_overlapping_ranges():

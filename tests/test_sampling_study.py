@@ -23,14 +23,16 @@ def load_study():
 
 def shown(values, scale=1000.0):
     """A cell as the tables should show it, computed here from the runs' values: the median alone
-    when every run agrees, else 'median (min-max)', '*' when max - min exceeds 5 % of |median|."""
+    when the runs agree to three digits, else 'median (min-max)', '*' when max - min exceeds 5 % of
+    |median| and ten times the members' 1e-9 offsets."""
     values = sorted(values)
     n = len(values)
     median = values[n // 2] if n % 2 else (values[n // 2 - 1] + values[n // 2]) / 2
     f = lambda v: f"{scale * v:.3g}"
-    if values[0] == values[-1]:
+    if f(values[0]) == f(values[-1]):
         return f(median)
-    mark = "*" if values[-1] - values[0] > 0.05 * abs(median) else ""
+    width = values[-1] - values[0]
+    mark = "*" if width > 0.05 * abs(median) and width > 1e-8 else ""
     return f"{f(median)} ({f(values[0])}-{f(values[-1])}){mark}"
 
 

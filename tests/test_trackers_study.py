@@ -56,7 +56,8 @@ def test_quick_trackers_study(tmp_path):
         metric = "max_position_error_true" if scenario == "zero_error" else "final_position_error_true"
         a, b = sorted(1000 * float(members[(name, label, plant, scenario, m)][metric]) for m in "01")
         f = lambda v: f"{v:.3g}"
-        shown = f(a) if a == b else f"{f((a + b) / 2)} ({f(a)}-{f(b)}){'*' if (b - a) > 0.05 * abs((a + b) / 2) else ''}"
+        mark = "*" if (b - a) > 0.05 * abs((a + b) / 2) and (b - a) > 1e-5 else ""  # mm: 10x the 1e-9 m offsets
+        shown = f(a) if f(a) == f(b) else f"{f((a + b) / 2)} ({f(a)}-{f(b)}){mark}"
         assert f"| {name} | {label} | {shown} |" in md
     from dwmr.versions import produced_by
 
