@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from dwmr.spec import RunSpec, simulate
 from dwmr.sweep import sweep
 
@@ -26,6 +28,7 @@ def load_study():
     return module
 
 
+@pytest.mark.slow
 def test_an_injected_failure_ends_the_run_cleanly_with_its_data(tmp_path):
     log = simulate(RunSpec(path="paper", plant="kinematic", sensor_dropout=10))
     assert log.failure == "sample 10: non-finite measured pose (nan, nan, nan)"
@@ -38,6 +41,7 @@ def test_an_injected_failure_ends_the_run_cleanly_with_its_data(tmp_path):
     assert (run_dir / "run.rrd").exists() is False  # sweeps record no rrd unless asked
 
 
+@pytest.mark.slow
 def test_a_run_reaching_a_singular_state_is_a_failed_row_and_the_sweep_goes_on(tmp_path):
     """The printed gains drive the prototype's xi2 onto S~ (eq. 17): a genuine singular state."""
     rows = sweep([RunSpec(printed_gains=True), RunSpec(path="circle")], tmp_path, workers=2, progress=False)
@@ -45,9 +49,50 @@ def test_a_run_reaching_a_singular_state_is_a_failed_row_and_the_sweep_goes_on(t
     assert rows[0]["samples"] > 0 and rows[1]["failure"] == ""
 
 
-def test_the_quick_study_writes_its_tables_and_figures(tmp_path):
+def finished_runs(runs: Path) -> list[Path]:
+    """metrics.json of completed runs; Path.glob also matches the hidden temporaries being written."""
+    return [p for p in runs.glob("*/metrics.json") if not p.parent.name.startswith(".")]
+
+
+@pytest.fixture(scope="module")
+def resumed_quick_study(tmp_path_factory):
+    """The quick study killed (SIGKILL) after 3 finished runs, then run again to the end: the
+    study folder, the finished runs' mtimes before the restart, and the restart's exit status.
+    Both tests below assert on this one study (it costs a whole quick grid of MuJoCo runs)."""
+    out = tmp_path_factory.mktemp("quick")
+    cmd = [sys.executable, str(STUDY), "--out", str(out), "--quick", "--workers", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    runs = out / "runs"
+    deadline = time.monotonic() + 120
+    while len(finished_runs(runs)) < 3 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    finished = {p: p.stat().st_mtime_ns for p in finished_runs(runs)}
+    # the restart: the same command, two workers (the worker count is not part of a run's identity)
+    restart = subprocess.run([*cmd[:-1], "2"], capture_output=True)
+    return out, finished, restart.returncode
+
+
+@pytest.mark.slow
+def test_a_killed_sweep_restarts_without_recomputing_finished_runs(resumed_quick_study):
+    out, finished, returncode = resumed_quick_study
+    runs = out / "runs"
+    assert len(finished) >= 3
+    assert returncode == 0
+    after = {p: p.stat().st_mtime_ns for p in finished_runs(runs)}
+    assert all(after[p] == t for p, t in finished.items())  # nothing finished was recomputed
+    assert [p.name for p in runs.glob(".*")] == [".dwmr-sweep.json"]  # no half-written run is left behind
+    assert len(read_rows(out / "results.csv")) == len(load_study().grid(load_study().QUICK))
+
+
+@pytest.mark.slow
+def test_the_quick_study_writes_its_tables_and_figures(resumed_quick_study):
+    """The tables and figures of the quick study (the restarted one above: its tables are written
+    once, at the end, from every run's row, reused or not)."""
+    tmp_path, _, returncode = resumed_quick_study
     study = load_study()
-    assert study.main(["--out", str(tmp_path), "--quick", "--workers", "2"]) == 0
+    assert returncode == 0
     rows = read_rows(tmp_path / "results.csv")
     assert len(rows) == len(study.grid(study.QUICK))
     assert {"fault", "level", "seed", "max_position_error_true", "failure"} <= set(rows[0])
@@ -60,29 +105,7 @@ def test_the_quick_study_writes_its_tables_and_figures(tmp_path):
     assert len(noise) == study.QUICK["seeds"] and len({r["max_position_error_true"] for r in noise}) == 2
 
 
-def finished_runs(runs: Path) -> list[Path]:
-    """metrics.json of completed runs; Path.glob also matches the hidden temporaries being written."""
-    return [p for p in runs.glob("*/metrics.json") if not p.parent.name.startswith(".")]
-
-
-def test_a_killed_sweep_restarts_without_recomputing_finished_runs(tmp_path):
-    cmd = [sys.executable, str(STUDY), "--out", str(tmp_path), "--quick", "--workers", "1"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    runs = tmp_path / "runs"
-    deadline = time.monotonic() + 120
-    while len(finished_runs(runs)) < 3 and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
-    finished = {p: p.stat().st_mtime_ns for p in finished_runs(runs)}
-    assert len(finished) >= 3
-    assert subprocess.run(cmd, capture_output=True).returncode == 0
-    after = {p: p.stat().st_mtime_ns for p in finished_runs(runs)}
-    assert all(after[p] == t for p, t in finished.items())  # nothing finished was recomputed
-    assert [p.name for p in runs.glob(".*")] == [".dwmr-sweep.json"]  # no half-written run is left behind
-    assert len(read_rows(tmp_path / "results.csv")) == len(load_study().grid(load_study().QUICK))
-
-
+@pytest.mark.slow
 def test_a_run_failing_in_its_first_sample_keeps_a_run_directory(tmp_path):
     """A 10 kg payload 12 cm behind the axle tips the robot onto its back (castors only in front)."""
     from dwmr.spec import execute
