@@ -52,6 +52,7 @@ def test_a_sweep_removes_only_its_own_abandoned_temporaries(tmp_path):
     assert live.exists() and (users / "thesis.tex").read_text() == "x" and lookalike.exists()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="reads /proc")
 def test_a_workers_watchdog_thread_blocks_the_stop_signals_and_its_main_thread_does_not():
     """A SIGTERM to a worker must reach its main thread, where rundir holds it off while a claim is
@@ -234,6 +235,7 @@ def study(tmp_path):
 pytestmark_linux = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
 
 
+@pytest.mark.slow
 @pytestmark_linux
 @pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_ctrl_c_or_sigterm_stops_a_sweep_keeps_finished_runs_and_writes_partial_tables(study, tmp_path, signum, code):
@@ -256,9 +258,12 @@ def test_ctrl_c_or_sigterm_stops_a_sweep_keeps_finished_runs_and_writes_partial_
     wait_for(lambda: not any(alive(w) for w in workers), timeout=5)
 
 
+@pytest.mark.slow
 @pytestmark_linux
 def test_a_second_ctrl_c_ends_at_once_and_the_study_resumes(study, tmp_path):
-    proc = study()
+    # 20 runs, not the fixture's 40: the second start runs all the rest (the cost of this test);
+    # the first is interrupted as soon as one run has finished, so 20 leave it far from done
+    proc = study(20)
     runs = tmp_path / "study" / "runs"
     wait_for(lambda: runs.is_dir() and finished_runs(runs) >= 1)
     proc.send_signal(signal.SIGINT)
@@ -266,15 +271,16 @@ def test_a_second_ctrl_c_ends_at_once_and_the_study_resumes(study, tmp_path):
     proc.communicate(timeout=10)
     assert proc.returncode == 130
     kept = finished_runs(runs)
-    again = study(40)
+    again = study(20)
     out, err = again.communicate(timeout=120)
     assert again.returncode == 0, err
     assert f"{kept} finished and reused" in err
-    assert len((tmp_path / "study" / "results.csv").read_text().splitlines()) == 41
+    assert len((tmp_path / "study" / "results.csv").read_text().splitlines()) == 21
     assert not (tmp_path / "study" / "results.partial.csv").exists()
     assert json.loads((tmp_path / "study" / STUDY_MARKER).read_text())["partial"] == []
 
 
+@pytest.mark.slow
 @pytestmark_linux
 def test_workers_die_with_a_killed_sweep(study, tmp_path):
     proc = study()
@@ -290,6 +296,7 @@ def test_workers_die_with_a_killed_sweep(study, tmp_path):
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cmd, names", [
     (["-m", "dwmr", "bench", "--seconds", "1e-9"], "--seconds"),
     (["-m", "dwmr", "bench", "--seconds", "1e9"], "--seconds"),
@@ -320,6 +327,7 @@ def test_benchmarks_and_studies_validate_with_bounds_and_create_nothing(tmp_path
     assert sorted(str(p) for p in tmp_path.rglob("*")) == before
 
 
+@pytest.mark.slow
 def test_backend_ray_without_ray_creates_nothing(tmp_path):
     # ray is an optional extra: without it the study must refuse before creating anything
     try:
@@ -354,6 +362,7 @@ def test_a_sweep_recomputes_a_run_whose_user_controller_file_was_edited(tmp_path
     assert marker["sources"] == {str(law.resolve()): __import__("hashlib").sha256(law.read_bytes()).hexdigest()}
 
 
+@pytest.mark.slow
 @pytestmark_linux
 def test_a_run_killed_with_sigkill_leaves_a_temporary_the_next_run_removes(tmp_path):
     """SIGKILL runs no cleanup: the next run into the same folder proves the writer dead and
