@@ -33,12 +33,15 @@ def runs():
     return paper_observations(default), paper_observations(ideal), default
 
 
-def test_the_joints_are_where_the_path_stops():
-    """20 s and 50 s of path time; the run starts with one sample at rest (T = 0.5 s)."""
-    obs = paper_observations(paper_run(Faults(**IDEALISED_FRICTION)))
+@pytest.mark.slow
+def test_the_joints_are_where_the_path_stops(runs):
+    """20 s and 50 s of path time; the run starts with one sample at rest (T = 0.5 s). (On the
+    idealised run of the fixture, the run this test made for itself before.)"""
+    _, obs, _ = runs
     assert obs["joints_s"] == [20.5, 50.5]
 
 
+@pytest.mark.slow
 def test_voltages_peak_at_the_joints(runs):
     """Fig. 8: at each joint, each motor's voltage has a local maximum within 1.5 s, and it climbs
     more than half way from the Coulomb running voltage tau_c / k to the breakaway voltage
@@ -57,6 +60,7 @@ def test_voltages_peak_at_the_joints(runs):
         assert ideal["peaks"][wheel] == [None, None]
 
 
+@pytest.mark.slow
 def test_the_commutation_does_not_move_w1_w2(runs):
     """Fig. 7: at every commutation between w and w~, the step of w1 and of w2 is no larger than
     the largest sample-to-sample step within 6 samples around it."""
@@ -67,6 +71,7 @@ def test_the_commutation_does_not_move_w1_w2(runs):
             assert c["step"] <= c["largest_other_step"], (name, c)
 
 
+@pytest.mark.slow
 def test_e3_stays_near_zero(runs):
     """Fig. 9: |e3| within 0.01 rad (the testbed's target) over the whole run, with stiction."""
     obs, _, _ = runs
