@@ -152,7 +152,7 @@ def test_euler_law_drives_backwards_when_the_reference_does():
 # The emulated continuous-time laws
 
 
-@pytest.mark.parametrize("path", list(PATHS))
+@pytest.mark.parametrize("path", [p if p == "circle" else pytest.param(p, marks=pytest.mark.slow) for p in PATHS])
 @pytest.mark.parametrize("name", ["dfl", "kanayama"])
 def test_continuous_laws_from_zero_error_are_first_order_in_T(name, path):
     """Derivation. At zero error both laws return the trajectory's instantaneous velocities at kT
@@ -177,7 +177,8 @@ def with_and_without_error(controller, path, T, init_error):
     return with_e0, nominal
 
 
-@pytest.mark.parametrize("path,until", [("paper", 19.0), ("circle", None), ("figure8", None)])
+@pytest.mark.parametrize("path,until", [pytest.param("paper", 19.0, marks=pytest.mark.slow), ("circle", None),
+                                        ("figure8", None)])
 def test_dfl_corrects_an_initial_error_at_its_designed_rate(path, until):
     """In continuous time each position error obeys e'' + kd e' + kp e = 0 with e(0) = e0 and
     e'(0) = 0 (robot and reference at rest): e(t) = e0 (l2 e^{l1 t} - l1 e^{l2 t}) / (l2 - l1).
@@ -196,7 +197,8 @@ def test_dfl_corrects_an_initial_error_at_its_designed_rate(path, until):
     assert np.linalg.norm(pred[keep][-1]) < 0.6 * np.linalg.norm(e0)  # the error did decay
 
 
-@pytest.mark.parametrize("init", [(0.05, 0.0, 0.0), (0.0, 0.05, 0.0), (0.0, 0.0, 0.1)])
+@pytest.mark.parametrize("init", [(0.05, 0.0, 0.0), pytest.param((0.0, 0.05, 0.0), marks=pytest.mark.slow),
+                                  pytest.param((0.0, 0.0, 0.1), marks=pytest.mark.slow)])
 def test_kanayama_corrects_an_initial_error_at_its_designed_rate(init):
     """On a straight reference (the paper path's first line, heading 0, wr = 0) the linearized
     continuous-time error dynamics are e_x' = -kx e_x and (e_y, e_th)' = vr(t) [[0, 1], [-ky, -ktheta]]

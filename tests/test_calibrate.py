@@ -43,6 +43,7 @@ def paper_error(controller: str, faults: dict, calibration: dict | None) -> floa
 ROBOTS = {"nominal": ({}, 0.002), "radius 1 % and axle 2 %": ({"radius_right_scale": 1.01, "axle_scale": 1.02}, 0.01)}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("faults, target", ROBOTS.values(), ids=ROBOTS.keys())
 def test_calibration_finds_the_effective_geometry_and_removes_the_error_floor(tmp_path, faults, target):
     [history] = calibrate([faults], tmp_path, runs=1, rounds=3)
@@ -62,6 +63,7 @@ def test_calibration_finds_the_effective_geometry_and_removes_the_error_floor(tm
         assert paper_error("mpc", faults, None) > 10 * target
 
 
+@pytest.mark.slow
 def test_dwmr_calibrate_writes_a_calibration_that_dwmr_run_reads(tmp_path, capsys):
     out = tmp_path / "cal"
     assert calibrate_main(["--fault", "axle_scale=1.01", "--side", "2", "--runs", "1", "--rounds", "2",

@@ -34,7 +34,8 @@ def manoeuvres(truth: OdometryParams, odometry: OdometryParams = NOMINAL) -> lis
     return out
 
 
-@pytest.mark.parametrize("scales", [(1.0, 1.0, 1.0), (1.01, 1.0, 1.0), (1.0, 0.995, 1.02), (0.9993, 0.9993, 1.0005)])
+@pytest.mark.parametrize("scales", [(1.0, 1.0, 1.0), (1.01, 1.0, 1.0), *(pytest.param(s, marks=pytest.mark.slow)
+                                                                       for s in ((1.0, 0.995, 1.02), (0.9993, 0.9993, 1.0005)))])
 def test_fit_recovers_the_geometry_its_model_generated(scales):
     truth = OdometryParams(*(NOMINAL.as_array() * scales))
     got = fit(manoeuvres(truth), NOMINAL)
@@ -93,6 +94,7 @@ def _signals(spec):
     return {k: v for k, v in log.signals.items() if v.dtype.kind == "f"}
 
 
+@pytest.mark.slow
 def test_calibration_applied_then_removed_reproduces_the_uncalibrated_run_bit_for_bit():
     base = RunSpec(path="circle", T=0.5)
     before = _signals(base)
@@ -106,6 +108,7 @@ def test_calibration_applied_then_removed_reproduces_the_uncalibrated_run_bit_fo
         np.testing.assert_array_equal(nominal[k], before[k])  # the nominal geometry is the same arithmetic
 
 
+@pytest.mark.slow
 def test_a_calibrated_radius_scales_the_distance_driven():
     """The controller tracks the odometry: odometry that believes the wheels 0.04 % smaller drives
     the robot 0.04 % further for the same believed 2 m (the first line of the paper path, at rest at

@@ -20,6 +20,7 @@ def dwmr(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "dwmr", *args], capture_output=True, text=True, cwd=cwd)
 
 
+@pytest.mark.slow
 def test_run_paper_on_the_kinematic_plant_writes_the_run_directory(tmp_path):
     out = tmp_path / "run"
     res = dwmr("run", "paper", "--plant", "kinematic", "--out", str(out), "--no-rrd")
@@ -52,6 +53,7 @@ def test_run_paper_on_the_kinematic_plant_writes_the_run_directory(tmp_path):
         "fig5_path.png", "fig6_commutation.png", "fig7_inputs.png", "fig8_voltages.png", "fig9_errors.png"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "args, names",
     [
@@ -92,6 +94,7 @@ def test_unknown_path_is_one_line_and_exit_status_2():
     assert "paper" in res.stderr and "figure8" in res.stderr
 
 
+@pytest.mark.slow
 def test_out_that_is_a_file_is_rejected(tmp_path):
     f = tmp_path / "file"
     f.write_text("x")
@@ -102,6 +105,7 @@ def test_out_that_is_a_file_is_rejected(tmp_path):
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "cmd, names",
     [
@@ -125,6 +129,7 @@ def test_benchmarks_and_studies_reject_bad_input_in_one_line(tmp_path, cmd, name
     assert not any(tmp_path.iterdir())  # nothing ran
 
 
+@pytest.mark.slow
 def test_bench_prints_its_figures():
     """Smoke test of the benchmark command; the speed figures themselves are for people, not asserts."""
     res = dwmr("bench", "--seconds", "0.2", "--repeats", "1", "--paper-repeats", "1", "--scaling-repeats", "1")
@@ -134,6 +139,7 @@ def test_bench_prints_its_figures():
         assert label in res.stdout
 
 
+@pytest.mark.slow
 def test_throughput_prints_its_figures():
     res = dwmr("throughput", "--runs", "2", "--rounds", "1", "--seconds", "0.05")
     assert res.returncode == 0, res.stderr
@@ -141,6 +147,7 @@ def test_throughput_prints_its_figures():
         assert label in res.stdout
 
 
+@pytest.mark.slow
 def test_a_fault_on_the_command_line_is_the_runs_fault(tmp_path):
     """--fault NAME=VALUE is RunSpec(plant_options={"faults": {NAME: VALUE}}): the same run, number for number."""
     from dwmr.spec import RunSpec, simulate

@@ -35,6 +35,7 @@ def test_a_bad_grid_is_one_clear_error(tmp_path, content, match):
         read_grid(tmp_path / "g.toml")
 
 
+@pytest.mark.slow
 def test_dwmr_sweep_with_a_bad_grid_is_one_line_and_exit_status_2(tmp_path):
     import subprocess
     import sys

@@ -77,6 +77,7 @@ def check_run_dir(out: Path, own=("ahead", "lateral")) -> dict:
     return metrics
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("plant, bound", [("kinematic", 0.025), ("mujoco", 0.028)])
 def test_the_readme_controller_runs_through_dwmr_run(work, plant, bound):
     out = work / f"run-{plant}"
@@ -91,6 +92,7 @@ def test_the_readme_controller_runs_through_dwmr_run(work, plant, bound):
     assert len(res.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_the_readme_controller_from_an_importable_module(work):
     out = work / "run-module"
     env_path = f"PYTHONPATH={work}"
@@ -101,6 +103,7 @@ def test_the_readme_controller_from_an_importable_module(work):
     assert json.loads((out / "metrics.json").read_text())["controller"] == "pursuit"
 
 
+@pytest.mark.slow
 def test_the_readme_config_file_and_a_rerun_from_metrics_reproduce_signals_bit_for_bit(work, tmp_path):
     """On MuJoCo (the README's config: a changed wheel, seeded encoder noise) and on the kinematic
     plant (the same file with the plant overridden and its plant options dropped by a second file).
@@ -126,6 +129,7 @@ def test_the_readme_config_file_and_a_rerun_from_metrics_reproduce_signals_bit_f
         assert (again / "signals.csv").read_bytes() == (first / "signals.csv").read_bytes()
 
 
+@pytest.mark.slow
 def test_command_line_options_override_the_config_file(work, tmp_path):
     out = tmp_path / "override"
     res = dwmr("run", "--config", "exp.toml", "--controller-option", "gain=0.5", "--fault", "seed=9", "--T", "0.5",
@@ -137,6 +141,7 @@ def test_command_line_options_override_the_config_file(work, tmp_path):
     assert spec["plant_options"]["model"] == {"wheel_radius": 0.066} and spec["init_error"] == [0.05, -0.05, 0.1]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("content, match", [
     ('pth = "circle"\n', "RunSpec has no field 'pth'"),
     ('T = "fast"\n', "--T must be a finite number"),
@@ -151,6 +156,7 @@ def test_a_bad_config_file_is_one_line(tmp_path, content, match):
     assert re.search(match, res.stderr), res.stderr
 
 
+@pytest.mark.slow
 def test_the_readme_grid_runs_through_dwmr_sweep_on_both_plants(work):
     out = work / "study"
     res = dwmr("sweep", "grid.toml", "--out", str(out), "--workers", "2", cwd=work)
@@ -166,6 +172,7 @@ def test_the_readme_grid_runs_through_dwmr_sweep_on_both_plants(work):
     assert res.returncode == 0 and "4 runs (0 failed)" in res.stdout
 
 
+@pytest.mark.slow
 def test_the_readme_python_api_block_runs(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
@@ -174,6 +181,7 @@ def test_the_readme_python_api_block_runs(tmp_path, monkeypatch):
     check_run_dir(tmp_path / "runs" / "kanayama", own=("e_x", "e_y", "e_theta"))
 
 
+@pytest.mark.slow
 def test_the_readme_robot_changes_reach_the_plant(tmp_path):
     """The README's two `--plant-option` commands: the simulated robot and the controller board get
     the values given, and the board knows the model's robot unless told otherwise."""

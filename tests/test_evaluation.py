@@ -44,6 +44,7 @@ def test_a_parallel_offset_is_measured_as_such(T):
     assert perf["effort"] == pytest.approx(T * (1.0 / T) ** 2, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_arc_distance_matches_a_dense_sampling_of_the_arc():
     """Closed form against brute force: 20 000 points along each arc (spacing <= 2.5e-5 m)."""
     from dwmr.evaluation import arc_distance
@@ -110,9 +111,9 @@ def brute_force_deviation(log: RunLog) -> float:
 @pytest.mark.parametrize("path, plant, T, init_error, lag", [
     ("figure8", "kinematic", 0.05, (0.05, -0.05, 0.1), 0),  # errors decaying over many samples
     ("paper", "kinematic", 0.1, (0.0, 0.02, 0.0), 0),
-    ("figure8", "kinematic", 0.02, (0.0, 0.0, 0.0), 7),  # the motion 7 samples behind its reference
+    pytest.param("figure8", "kinematic", 0.02, (0.0, 0.0, 0.0), 7, marks=pytest.mark.slow),  # the motion 7 samples behind its reference
     ("circle", "mujoco", 0.1, (0.0, 0.0, 0.0), 0),  # a 1 kHz trace lagging the reference
-    ("figure8", "mujoco", 0.05, (0.02, 0.0, 0.0), 0),
+    pytest.param("figure8", "mujoco", 0.05, (0.02, 0.0, 0.0), 0, marks=pytest.mark.slow),
 ])
 def test_the_pruned_deviation_is_the_brute_force_one_exactly(path, plant, T, init_error, lag):
     from dwmr.spec import RunSpec, simulate

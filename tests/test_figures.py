@@ -54,6 +54,7 @@ def test_fig5_has_equal_axes_shape(written):
     assert 0.6 < h / w < 1.4
 
 
+@pytest.mark.slow
 def test_kinematic_plant_without_voltages(tmp_path, kinematic_log):
     paths = write_figures(tmp_path, kinematic_log)
     assert [p.name for p in paths] == NAMES
@@ -61,6 +62,7 @@ def test_kinematic_plant_without_voltages(tmp_path, kinematic_log):
         _check_png(p, min_colours=4)
 
 
+@pytest.mark.slow
 def test_failed_run_still_draws(tmp_path, synthetic_log):
     from dwmr.runlog import Event
 
@@ -71,6 +73,7 @@ def test_failed_run_still_draws(tmp_path, synthetic_log):
         _check_png(p)
 
 
+@pytest.mark.slow
 def test_many_runs_do_not_leave_figures_open(tmp_path, synthetic_log):
     import gc
 
@@ -86,6 +89,7 @@ def test_many_runs_do_not_leave_figures_open(tmp_path, synthetic_log):
     assert after <= before
 
 
+@pytest.mark.slow
 def test_a_controller_without_the_papers_columns_gets_no_paper_panels(tmp_path, kinematic_log):
     """Fig. 6 needs the `law` column; without w1, w2 the inputs figure shows the held u1, u2; the
     controller's own numeric columns get their panel."""
@@ -141,7 +145,8 @@ def _logs(kinematic_log):
     return {"synthetic": make_synthetic_log(), "kinematic": kinematic_log, "long subtitle": long}
 
 
-@pytest.mark.parametrize("which", ["synthetic", "kinematic", "long subtitle"])
+@pytest.mark.parametrize("which", ["synthetic", pytest.param("kinematic", marks=pytest.mark.slow),
+                                   pytest.param("long subtitle", marks=pytest.mark.slow)])
 def test_no_figure_has_colliding_legends_or_titles(which, kinematic_log):
     log = _logs(kinematic_log)[which]
     for name, draw, applies in figures.FIGURES:

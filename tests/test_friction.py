@@ -137,6 +137,7 @@ def test_torque_against_steady_speed_is_the_stribeck_curve(ratio):
         assert torque - MOTOR.coulomb - MOTOR.viscous * w_ss > 0.1 * (MOTOR.static - MOTOR.coulomb)
 
 
+@pytest.mark.slow
 def test_steady_speed_under_a_constant_torque():
     """A constant torque above tau_s from rest: the wheel settles where tau = F(w) + b w (the
     first such speed; the Stribeck term is negligible there, 6 Stribeck speeds and more)."""

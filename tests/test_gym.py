@@ -16,6 +16,7 @@ from dwmr.spec import RunSpec, build, simulate  # noqa: E402
 ENCODER_FAULTS = {"faults": {"encoder_noise_counts": 2.0, "missed_count_prob": 0.01, "seed": 0}}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("plant", ["mujoco", "kinematic"])
 def test_gymnasium_checker_passes(plant):
     """check_env raises on every failed check; its only remarks are advice this environment

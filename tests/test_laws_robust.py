@@ -36,6 +36,7 @@ def position_error(log):
     return np.hypot(s["e1"], s["e2"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", list(PATHS))
 @pytest.mark.parametrize("T", STUDY_T)
 def test_zero_error_stays_at_round_off_for_every_option(path, T):

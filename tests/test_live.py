@@ -97,6 +97,7 @@ def paper_run():
     return log, compute_metrics(log)
 
 
+@pytest.mark.slow
 def test_the_loop_is_not_steered_by_its_observer(paper_run):
     """A run observed after every sample (a batch each time) logs exactly the same signals."""
     log, _ = paper_run
@@ -110,6 +111,7 @@ def test_the_loop_is_not_steered_by_its_observer(paper_run):
     assert [(e.k, e.kind, e.message) for e in observed.events] == [(e.k, e.kind, e.message) for e in log.events]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("interval_s", [0.0, 0.05])
 def test_a_run_streamed_in_batches_holds_what_run_rrd_holds(tmp_path, interval_s):
     """The live stream's batches (here into a file sink: a batch after every sample, or every
@@ -143,6 +145,7 @@ def _listening(port: int) -> bool:
         return False
 
 
+@pytest.mark.slow
 def test_dwmr_run_streams_to_a_local_rerun_server(tmp_path):
     """`dwmr run --connect` to `rerun --serve-grpc` on a free loopback port: exit 0, and what the
     server received (it saves its incoming stream with --save) holds what run.rrd holds."""
@@ -187,6 +190,7 @@ def _dwmr(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
                            *args], capture_output=True, text=True, timeout=300, env=env)
 
 
+@pytest.mark.slow
 def test_spawn_without_a_display_is_a_one_line_error(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     done = _dwmr("--out", str(tmp_path / "run"), "--spawn", env=env)
@@ -196,6 +200,7 @@ def test_spawn_without_a_display_is_a_one_line_error(tmp_path):
     assert not (tmp_path / "run").exists()  # refused before the run
 
 
+@pytest.mark.slow
 def test_connect_to_nothing_or_a_bad_url_is_a_one_line_error(tmp_path):
     port = _free_port()  # free: nothing listens there
     done = _dwmr("--out", str(tmp_path / "run"), "--connect", str(port))

@@ -39,6 +39,7 @@ def wheel(tmp_path_factory) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_wheel_ships_the_model_folder(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     for f in ("dwmr.xml", "scene.xml", "README.md"):
@@ -46,6 +47,7 @@ def test_wheel_ships_the_model_folder(wheel):
     assert "dwmr/prototype/kernel.py" in names
 
 
+@pytest.mark.slow
 def test_installed_copy_runs_from_any_folder(wheel, tmp_path):
     """The wheel's files alone (unpacked outside the checkout, run from another folder) load the
     scene and simulate: nothing reaches back into the source tree."""

@@ -127,6 +127,7 @@ def test_bad_path_options_are_one_line_and_exit_2(tmp_path, capsys, args, reason
     assert len(lines) == 1 and reason in lines[0], err
 
 
+@pytest.mark.slow
 def test_the_command_line_itself_exits_2_with_one_line_on_a_bad_file(tmp_path):
     path = write(tmp_path, "cusp.csv", "x,y\n0,0\n1,0\n0,0.1\n")
     res = subprocess.run([sys.executable, "-m", "dwmr", "run", path, "--plant", "kinematic"], capture_output=True,

@@ -118,6 +118,7 @@ def test_build_makes_typed_dataclasses():
     assert build(ModelParams, None, "model") == ModelParams() and build(ModelParams, p, "model") is p
 
 
+@pytest.mark.slow
 def test_dwmr_run_help_lists_every_registered_part_with_its_options():
     import subprocess
 
@@ -130,6 +131,7 @@ def test_dwmr_run_help_lists_every_registered_part_with_its_options():
     assert "kanayama (kx, ky, ktheta, feedforward)" in text and "mujoco (model, inner_loop, faults)" in text
 
 
+@pytest.mark.slow
 def test_the_exact_designs_flags_are_refused_by_a_baseline_not_ignored(tmp_path):
     import subprocess
 

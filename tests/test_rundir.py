@@ -98,6 +98,7 @@ def test_any_name_the_filesystem_accepts_is_accepted_and_a_longer_one_refused_be
     assert sorted(p.name for p in cwd.iterdir()) == ["a" * 255]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args, names", [
     (["--plant", "mujoco", "--T", "0.0005"], "multiple of the physics timestep"),
     (["--plant", "mujoco", "--fault", "wobble=1"], "wobble"),
@@ -121,6 +122,7 @@ def test_runs_without_out_never_share_a_folder(cwd, capsys):
     assert sum("-euler-T0.5-" in n for n in names) == 1 and sum("-exact-T0.5-" in n for n in names) == 3
 
 
+@pytest.mark.slow
 def test_parallel_runs_without_out_never_share_a_folder(cwd):
     procs = [subprocess.Popen([sys.executable, "-m", "dwmr", "run", "circle", *FAST], cwd=cwd,
                               stdout=subprocess.DEVNULL) for _ in range(4)]
@@ -129,6 +131,7 @@ def test_parallel_runs_without_out_never_share_a_folder(cwd):
     assert len(names) == 4 and all(rundir.is_run_dir(cwd / "runs" / n) for n in names)
 
 
+@pytest.mark.slow
 def test_a_second_writer_of_one_out_is_refused_while_the_first_is_alive(cwd):
     spec = RunSpec(path="circle", plant="kinematic")
     with rundir.claim(rundir.check_out(cwd / "r")):
@@ -138,6 +141,7 @@ def test_a_second_writer_of_one_out_is_refused_while_the_first_is_alive(cwd):
     assert rundir.is_run_dir(cwd / "r")
 
 
+@pytest.mark.slow
 def test_concurrent_writers_on_one_out_end_with_one_complete_run(cwd):
     """Pairs of real processes on one --out: every pair ends with one complete run directory
     there (one of the two specs, never a mix), nothing else beside it, and every process either
@@ -246,6 +250,7 @@ def _wait_for(predicate, timeout: float = 30.0) -> None:
         time.sleep(0.01)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_ctrl_c_or_sigterm_during_a_run_is_one_line_and_leaves_the_previous_run(cwd, signum, code):
     """A real signal to a real `dwmr run` process while it writes: one line, exit 128 + signal,

@@ -28,6 +28,7 @@ def kinematic_error(study, design, path, T):
     return np.hypot(s["e1"], s["e2"]).max()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", ["paper", "circle", "figure8"])
 def test_round_off_from_zero_error_is_a_property_of_the_feedforward(path):
     """Kinematic plant, zero error, matched gains, the study's whole T grid: every design that
@@ -80,6 +81,7 @@ def test_the_baseline_ratio_skips_cells_without_a_baseline_and_counts_a_failed_d
     assert not last["within 1.2x of the best baseline at every (path, T, scenario)"]
 
 
+@pytest.mark.slow
 def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scenario(tmp_path):
     study = load_study()
     assert study.main(["--out", str(tmp_path), "--quick", "--workers", "2"]) == 0
@@ -124,6 +126,7 @@ def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scena
     assert stamps == {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").glob("*/metrics.json")}
 
 
+@pytest.mark.slow
 def test_report_never_rewrites_a_folder_the_study_did_not_write(tmp_path):
     """--report rewrites tables only in a study folder (its marker): a user's folder that happens
     to hold a results.csv is refused with one line, exit 2, nothing changed."""

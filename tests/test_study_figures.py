@@ -117,6 +117,7 @@ def test_the_sampling_report_rewrites_the_figures_in_each_format_from_results_cs
     assert (out / "results.md").exists()
 
 
+@pytest.mark.slow
 def test_the_robustness_report_rewrites_its_tables_and_figures_from_results_csv_alone(tmp_path):
     """--report gives the tables the study wrote from its rows in memory, byte for byte, and the
     figures in each requested format."""

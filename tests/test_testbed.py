@@ -27,6 +27,7 @@ def paper_run(tmp_path_factory):
     return out, metrics, rows
 
 
+@pytest.mark.slow
 def test_paper_run_meets_the_targets(paper_run):
     out, m, rows = paper_run
     assert m["plant"] == "mujoco" and m["failure"] is None and m["samples"] == 142
@@ -50,6 +51,7 @@ def test_paper_run_meets_the_targets(paper_run):
     assert m["realtime_factor"] > 1
 
 
+@pytest.mark.slow
 def test_the_laws_commute_where_the_reference_says_sample_by_sample(paper_run):
     """Eq. 21 on the MuJoCo run, each sample's law predicted from the reference alone.
 
@@ -91,6 +93,7 @@ def ideal_friction_run(tmp_path_factory):
     return out, metrics, rows
 
 
+@pytest.mark.slow
 def test_each_sample_moves_the_odometry_by_the_commanded_arc(ideal_friction_run):
     """The error budget of one sample: the inner loop makes the encoders travel the exact arc
     (eq. 5) of the held command, plus the speed estimate's lag, to the encoders' quantisation.
@@ -133,6 +136,7 @@ def test_each_sample_moves_the_odometry_by_the_commanded_arc(ideal_friction_run)
     assert np.abs((meas[:, 1] - u[:-1, 1]) * T - lag * du[:, 1])[resolved].max() < 2 * count_th
 
 
+@pytest.mark.slow
 def test_signals_hold_the_plant_columns(paper_run):
     out, m, rows = paper_run
     for col in ("v_r", "v_l", "omega_r", "omega_l", "sat", "x1_true", "u1_meas"):
@@ -144,6 +148,7 @@ def test_signals_hold_the_plant_columns(paper_run):
     assert 0 < np.abs(d).max() < 0.005
 
 
+@pytest.mark.slow
 def test_recording_holds_every_signal_once_per_sample_equal_to_the_csv(paper_run):
     out, m, rows = paper_run
     k = np.array([int(r["k"]) for r in rows])
@@ -155,6 +160,7 @@ def test_recording_holds_every_signal_once_per_sample_equal_to_the_csv(paper_run
         np.testing.assert_array_equal(values, [float(r[column]) for r in rows])
 
 
+@pytest.mark.slow
 def test_figures_are_written(paper_run):
     out, _, _ = paper_run
     for name in ("fig5_path", "fig6_commutation", "fig7_inputs", "fig8_voltages", "fig9_errors"):
@@ -162,6 +168,7 @@ def test_figures_are_written(paper_run):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_metrics_json_round_trips(paper_run):
     out, m, _ = paper_run
     assert json.loads((out / "metrics.json").read_text())["max_abs_error"] == m["max_abs_error"]
@@ -185,6 +192,7 @@ def test_the_experiment_script_is_the_default_run():
     assert replace(paper, eps=None, poles=None) == default
 
 
+@pytest.mark.slow
 def test_printed_gains_diverge_on_the_prototype():
     """Section 5.2's gains used literally (all positive, roots at -1 and near -1): on the MuJoCo
     prototype, whose inner loop never follows a command exactly, the paper run diverges (xi2

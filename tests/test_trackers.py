@@ -164,6 +164,7 @@ def test_pure_pursuit_aims_at_the_end_when_the_path_ends_within_the_lookahead():
 # Rear-wheel feedback
 
 
+@pytest.mark.slow
 def test_rear_wheel_lyapunov_function_decreases_on_a_circle():
     """V = e^2 / 2 + e_th^2 / (2 k_e), V' = -(k_th / k_e) |v| e_th^2 in continuous time. Sampled
     and held on the exact plant, V[k+1] - V[k] is that derivative integrated over the sample
@@ -442,6 +443,7 @@ def test_held_feedforward_follows_lines_and_arcs_exactly(name, path, T):
     assert true_position_error(inst).max() > 1e-3  # the instantaneous speed lags by about half a sample
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("plant", ["kinematic", "mujoco"])
 @pytest.mark.parametrize("name", list(TRACKERS))
 def test_dwmr_run_with_each_tracker_on_both_plants(name, plant, tmp_path):

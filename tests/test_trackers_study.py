@@ -6,6 +6,8 @@ import math
 import sys
 from pathlib import Path
 
+import pytest
+
 STUDY = Path(__file__).resolve().parents[1] / "experiments" / "trackers.py"
 ROUND_OFF = 1e-12  # m: a few hundred samples of double-precision arithmetic on poses of about 1 m
 
@@ -18,6 +20,7 @@ def load_study():
     return module
 
 
+@pytest.mark.slow
 def test_quick_trackers_study(tmp_path):
     study = load_study()
     assert study.main(["--out", str(tmp_path), "--quick", "--workers", "1"]) == 0

@@ -119,6 +119,7 @@ def test_the_robot_is_in_view_and_moves_as_the_trace_says(log):
     assert all(np.abs(a - b).mean() > 2.0 for a, b in zip(left[:-1], left[1:]))  # the scene moves
 
 
+@pytest.mark.slow
 def test_run_writes_run_mp4_and_the_video_on_sim_time(renderer, tmp_path):
     import av
     import rerun as rr
@@ -163,6 +164,7 @@ def dwmr(*args):
     return subprocess.run([sys.executable, "-m", "dwmr", *args], capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args, name", [
     (["--plant", "kinematic", "--video"], "--video"),
     (["--video", "--video-size", "641x360"], "--video-size"),
@@ -182,6 +184,7 @@ def test_bad_video_options_are_one_line_and_exit_2_before_anything_runs(tmp_path
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_live_stream_gets_the_video_at_the_end(renderer, tmp_path):
     """With --video and --spawn / --connect the viewer gets the video too, after the run (it is
     rendered then): the stream holds run.rrd's video entity, frame for frame."""

@@ -4,6 +4,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 from dwmr.spec import viewer_hint
 
 
@@ -19,6 +21,7 @@ def test_the_hint_names_the_web_viewer_without_a_display(tmp_path, monkeypatch):
     assert f"rerun {tmp_path / 'run.rrd'} --web-viewer --bind 127.0.0.1" in hint
 
 
+@pytest.mark.slow
 def test_a_headless_run_prints_the_web_viewer_command(tmp_path):
     """The end-of-run summary of `dwmr run` on a host without DISPLAY / WAYLAND_DISPLAY."""
     import os
@@ -36,7 +39,6 @@ def test_a_headless_run_prints_the_web_viewer_command(tmp_path):
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
-import pytest  # noqa: E402
 import rerun as rr  # noqa: E402
 from rrdtools import seconds, static, temporal  # noqa: E402
 
@@ -126,6 +128,7 @@ def test_the_3d_robot_is_the_compiled_models_bodies_posed_from_the_trace(tmp_pat
     assert any(n.startswith("The robot in 3D") for n in names)
 
 
+@pytest.mark.slow
 def test_a_mujoco_run_records_its_robot_in_3d(tmp_path):
     """Through `execute` on the MuJoCo plant: the recorded chassis frame follows the run's trace."""
     from dwmr.spec import RunSpec, execute
@@ -148,6 +151,7 @@ from dwmr.figures import FIGURES, parse_formats, reference_arcs, write_figures  
 MAGIC = {"png": b"\x89PNG\r\n\x1a\n", "pdf": b"%PDF-", "svg": b"<?xml"}
 
 
+@pytest.mark.slow
 def test_every_figure_is_written_in_each_requested_format(tmp_path, synthetic_log):
     synthetic_log.config["plant"]["faults"] = {"slip_patch": [1.0, 0.5, 0.25, 0.2, 0.1]}
     paths = write_figures(tmp_path, synthetic_log, "png,pdf,svg")
@@ -181,6 +185,7 @@ def test_the_cli_refuses_a_bad_figure_format_with_exit_2(tmp_path, capsys):
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.slow
 def test_the_cli_writes_the_requested_formats(tmp_path):
     from dwmr.cli import main
 
