@@ -39,6 +39,7 @@ def wheel(tmp_path_factory) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_wheel_ships_the_model_folder(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     for f in ("dwmr.xml", "scene.xml", "README.md"):
@@ -47,6 +48,7 @@ def test_wheel_ships_the_model_folder(wheel):
     assert "dwmr/constraints.txt" in names  # the lock `dwmr versions` compares against
 
 
+@pytest.mark.slow
 def test_installed_copy_runs_from_any_folder(wheel, tmp_path):
     """The wheel's files alone (unpacked outside the checkout, run from another folder) load the
     scene and simulate: nothing reaches back into the source tree."""

@@ -162,6 +162,7 @@ def test_read_rows_reads_a_results_csv_from_before_ensembles(tmp_path):
     assert "Versions: not recorded" in md and "| exact_robust | circle | 70 / never / 3 / 0.1 / 0 |" in md
 
 
+@pytest.mark.slow
 def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scenario(tmp_path):
     """On an ensemble of two (members 0 and 1; the tuning runs one member each): every cell of the
     tables the median and range of the CSV's runs of that cell."""
@@ -239,6 +240,7 @@ def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scena
     assert stamps == {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").glob("*/metrics.json")}
 
 
+@pytest.mark.slow
 def test_report_never_rewrites_a_folder_the_study_did_not_write(tmp_path):
     """--report rewrites tables only in a study folder (its marker): a user's folder that happens
     to hold a results.csv is refused with one line, exit 2, nothing changed."""

@@ -6,6 +6,8 @@ import math
 import sys
 from pathlib import Path
 
+import pytest
+
 STUDY = Path(__file__).resolve().parents[1] / "experiments" / "trackers.py"
 ROUND_OFF = 1e-12  # m: a few hundred samples of double-precision arithmetic on poses of about 1 m
 
@@ -18,6 +20,7 @@ def load_study():
     return module
 
 
+@pytest.mark.slow
 def test_quick_trackers_study(tmp_path):
     """On an ensemble of two: the round-off checks on member 0 (the runs as specified; member 1
     starts 1e-9 off), the table's cells the median and range of both."""
