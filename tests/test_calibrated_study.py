@@ -4,10 +4,12 @@ import importlib.util
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 STUDY = Path(__file__).resolve().parents[1] / "experiments" / "calibrated.py"
 
 
+@pytest.mark.slow
 def test_quick_calibrated_study_on_an_ensemble_of_two(tmp_path):
     """Every evaluation run twice (members 0 and 1), nominal and calibrated odometry; a cell's
     median and range are those of its runs; the calibration recovers a radius fault: with the

@@ -89,6 +89,7 @@ def test_a_runs_ensemble_files_agree_with_each_member_run_alone(tmp_path):
     assert set(written["figures"]) <= set(FIGURES)
 
 
+@pytest.mark.slow
 def test_dwmr_run_reports_the_ensemble_by_default_and_refuses_a_bad_size(tmp_path):
     run = [sys.executable, "-m", "dwmr", "run", "paper", "--plant", "kinematic", "--no-rrd", "--no-figures"]
     for option in ("line1=1", "radius=0.5", "line2=1"):

@@ -344,6 +344,7 @@ def paper_run(plant: MujocoPlant):
     return run(CommutedController(0.5, poles=PAPER_POLES, eps=0.05), plant, make_reference("paper", 0.5))
 
 
+@pytest.mark.slow
 def test_idealised_friction_reproduces_the_model_before_stiction_bit_for_bit():
     """Faults IDEALISED_FRICTION (stiction_ratio = compensation_ratio = 1) is the model as it was
     before stiction was added, built the other way round: gearboxes without a breakaway term

@@ -45,6 +45,7 @@ def test_a_bad_lock_line_is_refused_by_name(monkeypatch, tmp_path):
         versions.locked.cache_clear()
 
 
+@pytest.mark.slow
 def test_dwmr_versions_lists_python_and_every_locked_package():
     out = subprocess.run([sys.executable, "-m", "dwmr", "versions"], capture_output=True, text=True, check=True).stdout
     lines = out.splitlines()
