@@ -9,7 +9,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from dwmr.arguments import Parser
+from dwmr.arguments import Parser, count
+from dwmr.ensemble import DEFAULT_MEMBERS
 from dwmr.gains import Poles
 from dwmr.spec import RunSpec, execute, summary
 
@@ -27,9 +28,11 @@ SECTION_5_2 = RunSpec(
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="paper.py", description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, default=Path("runs/paper"), help="run directory (runs/paper)")
+    p.add_argument("--ensemble", type=count(1, "runs", maximum=1000), default=DEFAULT_MEMBERS, metavar="N",
+                   help=f"members of the run's round-off ensemble, as dwmr run (default {DEFAULT_MEMBERS})")
     args = p.parse_args(argv)
     try:
-        metrics = execute(SECTION_5_2, args.out, progress=sys.stderr.isatty())
+        metrics = execute(SECTION_5_2, args.out, progress=sys.stderr.isatty(), ensemble=args.ensemble)
     except ValueError as exc:
         print(f"paper.py: error: {exc}", file=sys.stderr)
         return 2
