@@ -244,6 +244,9 @@ def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
         raise ValueError(f"--ensemble runs members 0 .. n-1 of a spec: give member 0, not {spec.member}")
     target = rundir.check_out(out) if out is not None else rundir.default_out(spec.as_config())
     parts = build(spec)
+    members = [replace(spec, member=m) for m in range(1, ensemble)]
+    # built before the claim, as member 0's: a signal during a build (the MJCF's parse) could be lost
+    member_parts = [build(m) for m in members]
     if video is not None:
         check_renderer()
     live = None
@@ -253,7 +256,7 @@ def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
         live = LiveStream.open(spawn=spawn, connect=connect)
     try:
         with rundir.claim(target, new=out is None) as claimed:
-            others = [compute_metrics(simulate(replace(spec, member=m))) for m in range(1, ensemble)]
+            others = [compute_metrics(simulate(m, parts=p)) for m, p in zip(members, member_parts)]
             log = simulate(spec, progress=progress, parts=parts, observe=live)
             if live is not None:
                 live.catch_up(log)  # the viewer has the whole run before the files are written
