@@ -1,4 +1,4 @@
-"""A user's controller, taken verbatim from README.md, through `dwmr run`, `--config` and
+"""A user's controller, taken verbatim from the docs (docs/guide/), through `dwmr run`, `--config` and
 `dwmr sweep`, on both plants: run directory written, figures and run.rrd without the paper's
 panels; a finished run re-run from its metrics.json reproduces signals.csv bit for bit."""
 from __future__ import annotations
@@ -16,18 +16,19 @@ import rerun as rr
 
 from rrdtools import static
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 PAPER_ONLY_COLUMNS = {"xi1", "xi2", "w1", "w2", "law", "dist"}
 PAPER_ONLY_METRICS = {"law_counts", "switches"}
 
 
 def blocks(lang: str) -> list[str]:
-    return re.findall(rf"^```{lang}\n(.*?)^```", README.read_text(), flags=re.S | re.M)
+    return [b for page in PAGES for b in re.findall(rf"^```{lang}\n(.*?)^```", page.read_text(), flags=re.S | re.M)]
 
 
 def readme_block(lang: str, first_line: str) -> str:
     found = [b for b in blocks(lang) if b.startswith(first_line)]
-    assert len(found) == 1, f"README.md has {len(found)} {lang} blocks starting {first_line!r}"
+    assert len(found) == 1, f"the docs have {len(found)} {lang} blocks starting {first_line!r}"
     return found[0]
 
 
@@ -40,8 +41,8 @@ def work(tmp_path_factory) -> Path:
     """A folder with the README's my_law.py, its config file and its study grid."""
     d = tmp_path_factory.mktemp("user")
     (d / "my_law.py").write_text(readme_block("python", "# my_law.py"))
-    (d / "exp.toml").write_text(readme_block("toml", 'path = "circle"\nplant = "mujoco"'))
-    (d / "grid.toml").write_text(readme_block("toml", 'path = "circle"\ncontroller ='))
+    (d / "exp.toml").write_text(readme_block("toml", "# exp.toml"))
+    (d / "grid.toml").write_text(readme_block("toml", "# grid.toml"))
     return d
 
 

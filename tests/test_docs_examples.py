@@ -1,7 +1,8 @@
 """Every shell and Python example of README.md and docs/ runs, as a reader would run it.
 
-A page's fenced blocks run in order in a fresh folder of their own (so a page's examples may build
-on each other, never on another page's). What counts as an example, and how each is run:
+A page's fenced blocks run in order in a fresh folder of their own, which holds beforehand every
+file the pages name (a block whose first line is `# NAME.py` or `# NAME.toml`: `my_law.py` of the
+controller guide, say, which the config examples use), as a reader who followed the guide has it. What counts as an example, and how each is run:
 
 - ```sh / ```bash: each command line (a trailing backslash continues it) runs with bash in that
   folder and must exit 0, with `python` and `dwmr` those of this interpreter's environment;
@@ -196,13 +197,24 @@ class Runner:
         self.background.clear()
 
 
+def named_files() -> dict[str, str]:
+    """Every file the pages name, by name: each name once."""
+    files = [(named_file(b), b) for p in PAGES for b in blocks(p) if b.lang in ("toml", "python")]
+    named = {}
+    for name, block in files:
+        if name:
+            assert name not in named, f"{block.where}: {name} is named twice"
+            named[name] = block.body
+    return named
+
+
 def run_page(page: Path, folder: Path) -> int:
     runner, ran = Runner(folder), 0
+    for name, body in named_files().items():
+        (folder / name).write_text(body)
     try:
         for block in blocks(page):
             name = named_file(block)
-            if block.lang in ("toml", "python") and name:
-                (folder / name).write_text(block.body)
             if block.lang == "python":
                 script = folder / (name or f"example_{block.line}.py")
                 script.write_text(block.body)
@@ -228,6 +240,10 @@ def examples_of(page: Path) -> list[Block]:
                          ids=lambda p: str(p.relative_to(ROOT)))
 def test_every_example_of_the_page_runs(page: Path, tmp_path: Path) -> None:
     assert run_page(page, tmp_path) == len(examples_of(page))
+
+
+def test_the_pages_name_each_file_once() -> None:
+    assert {"my_law.py", "exp.toml", "grid.toml", "loop.toml"} <= set(named_files())
 
 
 def test_the_rules_see_every_block_kind() -> None:

@@ -366,10 +366,10 @@ def test_backend_ray_without_ray_creates_nothing(tmp_path):
 
 
 def test_a_sweep_recomputes_a_run_whose_user_controller_file_was_edited(tmp_path, capfd):
-    """The README's controller file: edited after a sweep, its runs are not the old results."""
+    """The docs' controller file: edited after a sweep, its runs are not the old results."""
     import re
 
-    readme = (ROOT / "README.md").read_text()
+    readme = (ROOT / "docs" / "guide" / "extending.md").read_text()
     code = next(b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if b.startswith("# my_law.py"))
     law = tmp_path / "my_law.py"
     law.write_text(code)
