@@ -13,17 +13,17 @@ import signal
 import sys
 from pathlib import Path
 
-from dwmr.arguments import Parser, count, number, numbers
-from dwmr.ensemble import DEFAULT_MEMBERS
-from dwmr.options import assign, merge, parse_assignment
-from dwmr.registry import CONTROLLERS, PATHS, PLANTS, label
-from dwmr.spec import RunSpec, execute, summary
+from dwmr.validation import Parser, count, number, numbers
+from dwmr.runs.ensemble import DEFAULT_MEMBERS
+from dwmr.runs.options import assign, merge, parse_assignment
+from dwmr.runs.registry import CONTROLLERS, PATHS, PLANTS, label
+from dwmr.runs.spec import RunSpec, execute, summary
 
 
 PASSTHROUGH = {
-    "bench": ("dwmr.bench", "steps/s of the MuJoCo plant against raw mj_step; the paper run and its recording"),
-    "throughput": ("dwmr.throughput", "paper runs per minute, serial and parallel; processes against mujoco.batch"),
-    "calibrate": ("dwmr.calibrate", "UMBmark odometry calibration on the MuJoCo prototype: fitted radii and axle"),
+    "bench": ("dwmr.tools.bench", "steps/s of the MuJoCo plant against raw mj_step; the paper run and its recording"),
+    "throughput": ("dwmr.tools.throughput", "paper runs per minute, serial and parallel; processes against mujoco.batch"),
+    "calibrate": ("dwmr.studies.calibrate", "UMBmark odometry calibration on the MuJoCo prototype: fitted radii and axle"),
 }
 
 
@@ -79,13 +79,13 @@ def parser(help_wanted: bool = True) -> argparse.ArgumentParser:
                    metavar="KEY=VALUE", help="an option of the path, repeatable (e.g. radius=1.0)")
     r.add_argument("--plant-option", type=option("an option of the plant"), action="append", default=[],
                    metavar="GROUP.KEY=VALUE",
-                   help="an option of the plant, repeatable: on MuJoCo model.FIELD (dwmr/prototype/model.py), "
+                   help="an option of the plant, repeatable: on MuJoCo model.FIELD (dwmr/plants/prototype/model.py), "
                         "inner_loop.FIELD (inner_loop.py), faults.FIELD (faults.py), e.g. model.wheel_radius=0.07; "
                         "on the kinematic plant model=euler")
-    r.add_argument("--fault", type=option("a field of dwmr.prototype.faults.Faults"), action="append",
+    r.add_argument("--fault", type=option("a field of dwmr.plants.prototype.faults.Faults"), action="append",
                    default=[], metavar="NAME=VALUE",
                    help="shortcut for --plant-option faults.NAME=VALUE: e.g. encoder_noise_counts=2, delay_s=0.05, "
-                        "slip_patch=X,Y,HX,HY,MU, seed=3 (names, units and ranges: dwmr/prototype/faults.py)")
+                        "slip_patch=X,Y,HX,HY,MU, seed=3 (names, units and ranges: dwmr/plants/prototype/faults.py)")
     g = r.add_argument_group("shortcuts of the exact design's options")
     g.add_argument("--eps", type=number("threshold > 0 rad/s"), default=None, help="commutation threshold (0.05)")
     g.add_argument("--poles-e1", type=numbers(2, "two poles in (0, 1)"), default=None, metavar="P,P")
@@ -129,7 +129,7 @@ def parser(help_wanted: bool = True) -> argparse.ArgumentParser:
     s = sub.add_parser("sweep", help="run a study grid (a TOML file) in parallel: a run directory per run, "
                                      "and results.csv")
     s.add_argument("grid", type=Path, help="a TOML file of RunSpec fields with a [grid] table of lists "
-                                           "(dwmr/config.py; README 'Experiments from files')")
+                                           "(dwmr/runs/config.py; README 'Experiments from files')")
     s.add_argument("--out", type=Path, default=None, help="study folder (default: runs/GRID); runs go to OUT/runs")
     s.add_argument("--workers", type=count(1, "processes", maximum=256), default=None, help="worker processes (default: all cores)")
     s.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
@@ -149,7 +149,7 @@ def spec_from_arguments(args: argparse.Namespace) -> RunSpec:
     """The file's RunSpec fields (if any), overridden by those given on the command line."""
     fields: dict = {}
     if args.config is not None:
-        from dwmr.config import read_spec_fields
+        from dwmr.runs.config import read_spec_fields
 
         fields = read_spec_fields(args.config)
     for name in ("path", "plant", "controller", "T", "init_error", "eps", "printed_gains"):
@@ -169,7 +169,7 @@ def spec_from_arguments(args: argparse.Namespace) -> RunSpec:
         if given:
             fields[name] = merge(fields.get(name) or {}, given)
     if args.calibration is not None:
-        from dwmr.calibration import read_calibration
+        from dwmr.model.calibration import read_calibration
 
         fields["calibration"] = read_calibration(args.calibration).as_dict()
     plant = fields.get("plant", "mujoco")
@@ -177,7 +177,7 @@ def spec_from_arguments(args: argparse.Namespace) -> RunSpec:
         raise ValueError(f"--fault: faults are options of the MuJoCo plant, not of --plant {plant}")
     pole_flags = {k: getattr(args, f"poles_{k}") for k in ("e1", "e2", "et1")}
     if any(v is not None for v in pole_flags.values()):
-        from dwmr.gains import PAPER_POLES
+        from dwmr.model.gains import PAPER_POLES
 
         base = fields.get("poles") or {k: list(getattr(PAPER_POLES, k)) for k in pole_flags}
         fields["poles"] = {k: list(v) if v is not None else base[k] for k, v in pole_flags.items()}
@@ -192,7 +192,7 @@ def video_options(args: argparse.Namespace):
         if extra:
             raise ValueError(f"{extra[0]} is given without --video")
         return None
-    from dwmr.video import VideoOptions
+    from dwmr.views.video import VideoOptions
 
     return VideoOptions.parse(**given)
 
@@ -224,8 +224,8 @@ def _interrupt(signum, frame) -> None:
 
 def run_grid(args: argparse.Namespace) -> int:
     """`dwmr sweep`: every run of the grid (finished ones are not recomputed), then results.csv."""
-    from dwmr.config import read_grid
-    from dwmr.sweep import run_study, write_table
+    from dwmr.runs.config import read_grid
+    from dwmr.runs.sweep import run_study, write_table
 
     out = args.out or Path("runs") / args.grid.stem
     try:
@@ -273,12 +273,12 @@ def _main(argv: list[str] | None) -> int:
         print(report())
         return 0
     try:
-        from dwmr.figures import parse_formats
+        from dwmr.views.figures import parse_formats
 
         formats = parse_formats(args.figure_format)
         spec = spec_from_arguments(args)
         if args.connect is not None:
-            from dwmr.recording import grpc_url
+            from dwmr.views.recording import grpc_url
 
             grpc_url(args.connect)  # a malformed URL is refused before the run
         metrics = execute(spec, args.out, rrd=not args.no_rrd, figures=False if args.no_figures else formats,

@@ -4,7 +4,7 @@
     import dwmr.gym  # registers dwmr/Tracking-v0
     env = gymnasium.make("dwmr/Tracking-v0", path="circle", plant="mujoco", T=0.5)
 
-One step is one sample of dwmr's zero-order-hold loop (`dwmr.loop.step`, the code `dwmr run`
+One step is one sample of dwmr's zero-order-hold loop (`dwmr.runs.loop.step`, the code `dwmr run`
 uses): the action (u1 [m/s], u2 [rad/s]) is held for T on the same plant (`RunSpec.plant`, with
 its options) against the same reference (`RunSpec.path`). An episode is the reference's samples
 0 .. last, as in `dwmr run` (the last step holds the reference at rest); it is truncated there,
@@ -39,11 +39,11 @@ import gymnasium  # noqa: E402
 import numpy as np  # noqa: E402
 from gymnasium import spaces  # noqa: E402
 
-from dwmr.controller import Action  # noqa: E402
-from dwmr.loop import step  # noqa: E402
-from dwmr.plant import PlantFailure  # noqa: E402
-from dwmr.spec import RunSpec, build  # noqa: E402
-from dwmr.video import TRACK_CAMERA  # noqa: E402
+from dwmr.controllers.base import Action  # noqa: E402
+from dwmr.runs.loop import step  # noqa: E402
+from dwmr.plants.base import PlantFailure  # noqa: E402
+from dwmr.runs.spec import RunSpec, build  # noqa: E402
+from dwmr.views.video import TRACK_CAMERA  # noqa: E402
 
 ENV_ID = "dwmr/Tracking-v0"
 PREVIEW_FIELDS = ("x1_d", "x2_d", "theta0_d", "u1_d", "u2_d")
@@ -135,8 +135,8 @@ class TrackingEnv(gymnasium.Env):
             if hasattr(self.plant, "physics"):
                 self._physics = self.plant.physics
             else:  # the kinematic plant: the nominal robot placed at its pose
-                from dwmr.prototype.model import ModelParams
-                from dwmr.prototype.physics import RobotPhysics
+                from dwmr.plants.prototype.model import ModelParams
+                from dwmr.plants.prototype.physics import RobotPhysics
 
                 self._physics = RobotPhysics(ModelParams())
             m = self._physics.model
@@ -159,8 +159,8 @@ class TrackingEnv(gymnasium.Env):
 def motor_limits(plant) -> tuple[float, float]:
     """(u1_max m/s, u2_max rad/s): each alone at the wheels' no-load speed (the simulated motors
     at the battery voltage; the prototype's for a plant without motors), with the controller's r, l."""
-    from dwmr.prototype.inner_loop import InnerLoopParams
-    from dwmr.prototype.motor import steady_speed
+    from dwmr.plants.prototype.inner_loop import InnerLoopParams
+    from dwmr.plants.prototype.motor import steady_speed
 
     loop = getattr(plant, "loop", InnerLoopParams())
     motor = plant.params.motor if hasattr(plant, "params") else loop.motor

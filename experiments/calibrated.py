@@ -22,12 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
-from dwmr.arguments import Parser, count
-from dwmr.calibrate import calibrate, simulated_truth
-from dwmr.registry import CONTROLLERS
-from dwmr.spec import RunSpec
-from dwmr.ensemble import LEGEND, Spread
-from dwmr.sweep import Interrupted, ensemble_argument, run_study, study_folder, write_table
+from dwmr.validation import Parser, count
+from dwmr.studies.calibrate import calibrate, simulated_truth
+from dwmr.runs.registry import CONTROLLERS
+from dwmr.runs.spec import RunSpec
+from dwmr.runs.ensemble import LEGEND, Spread
+from dwmr.runs.sweep import Interrupted, ensemble_argument, run_study, study_folder, write_table
 from dwmr.versions import produced_by
 
 T = 0.5

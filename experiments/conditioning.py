@@ -6,7 +6,7 @@ suspect (friction, the feed-forward, encoder quantisation, the commutation, the 
 
 Every configuration is Section 5.2's run (dwmr run paper: T = 0.5 s, eps = 0.05, the paper's
 poles) with one change, run as N members of its round-off ensemble (default 15: initial pose
-offsets of about 1e-9, dwmr.ensemble); the default configuration's members 0-4 are the runs
+offsets of about 1e-9, dwmr.runs.ensemble); the default configuration's members 0-4 are the runs
 `dwmr run paper` makes (the same specs). A suspect is the cause where removing it removes the
 spread. Writes DIR/runs, DIR/results.csv (a row per run) and DIR/results.md (per configuration
 the median, min and max of the max true position error, its spread in % of the median, and the
@@ -18,10 +18,10 @@ import csv
 import sys
 from pathlib import Path
 
-from dwmr.arguments import Parser, count
-from dwmr.ensemble import cell
-from dwmr.spec import RunSpec
-from dwmr.sweep import report_folder, run_study, write_table
+from dwmr.validation import Parser, count
+from dwmr.runs.ensemble import cell
+from dwmr.runs.spec import RunSpec
+from dwmr.runs.sweep import report_folder, run_study, write_table
 from dwmr.versions import produced_by
 
 MEMBERS = 15

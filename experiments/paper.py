@@ -9,10 +9,10 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from dwmr.arguments import Parser, count
-from dwmr.ensemble import DEFAULT_MEMBERS
-from dwmr.gains import Poles
-from dwmr.spec import RunSpec, execute, summary
+from dwmr.validation import Parser, count
+from dwmr.runs.ensemble import DEFAULT_MEMBERS
+from dwmr.model.gains import Poles
+from dwmr.runs.spec import RunSpec, execute, summary
 
 # Section 5.2, with the pole signs of NOTES.md: the printed gains are these polynomials' coefficients
 SECTION_5_2 = RunSpec(

@@ -15,8 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from dwmr.arguments import Parser  # noqa: E402
-from dwmr.paths.tracks import TRACKS  # noqa: E402
+from dwmr.validation import Parser  # noqa: E402
+from dwmr.model.paths.tracks import TRACKS  # noqa: E402
 
 T = 0.05
 

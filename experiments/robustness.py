@@ -14,7 +14,7 @@ the level, the axle's sign, where the slip patch lies on the path, where the pay
 design meets the same realisations. Faults without a random side (floor friction, delay,
 battery sag, castor friction, stiction, compensation, gearbox spread) run once per level.
 Each run is repeated as a round-off ensemble (--ensemble N, default 5: initial pose offsets of
-about 1e-9, dwmr.ensemble), so a cell's runs are its seeds times its ensemble.
+about 1e-9, dwmr.runs.ensemble), so a cell's runs are its seeds times its ensemble.
 Writes DIR/runs (one run directory each), DIR/results.csv, DIR/summary.csv, DIR/results.md
 (median, min, 95th percentile and maximum true position error, failure rate) and DIR/fault_<name>.png.
 """
@@ -29,12 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
-from dwmr.arguments import Parser, count, subset_of
-from dwmr.references import make_reference
-from dwmr.figures import figure_formats
-from dwmr.spec import RunSpec
-from dwmr.ensemble import LEGEND, Spread
-from dwmr.sweep import BACKENDS, ensemble_argument, report_folder, run_study, write_table
+from dwmr.validation import Parser, count, subset_of
+from dwmr.model.references import make_reference
+from dwmr.views.figures import figure_formats
+from dwmr.runs.spec import RunSpec
+from dwmr.runs.ensemble import LEGEND, Spread
+from dwmr.runs.sweep import BACKENDS, ensemble_argument, report_folder, run_study, write_table
 from dwmr.versions import produced_by
 
 T = 0.5
@@ -221,7 +221,7 @@ def plot(summary: list[dict], name, formats: tuple[str, ...] = ("png",)) -> list
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
 
-    from dwmr.figures import design_styles, readable_log_axis
+    from dwmr.views.figures import design_styles, readable_log_axis
 
     paths = list(dict.fromkeys(s["path"] for s in summary))
     controllers = list(dict.fromkeys(s["design"] for s in summary))

@@ -21,7 +21,7 @@ mean inputs, what an informed digital implementation uses) or `instantaneous` (t
 naive emulation, in the fault-free scenarios only); the discrete designs (exact, exact_robust,
 exact_point, euler) read the reference poses ahead (`preview`), which carry the held inputs.
 
-Round-off ensembles (dwmr.ensemble, issue 23). Every evaluation run is run as members 0 .. N-1
+Round-off ensembles (dwmr.runs.ensemble, issue 23). Every evaluation run is run as members 0 .. N-1
 of its round-off ensemble (--ensemble N, default 5; member m >= 1 starts the robot 1e-9 off), and
 a table cell is the median over the cell's runs (its members, and the seeds in the noise scenario)
 with their min-max, marked where the spread exceeds 5 % of the median; one design beats another
@@ -47,13 +47,13 @@ from pathlib import Path
 
 import numpy as np
 
-from dwmr import ensemble
-from dwmr.arguments import Parser, count
-from dwmr.ensemble import LEGEND, Spread, cell_text
-from dwmr.figures import figure_formats
-from dwmr.laws_robust import robust_poles
-from dwmr.spec import RunSpec
-from dwmr.sweep import ensemble_argument, report_folder, run_study, write_table
+from dwmr.runs import ensemble
+from dwmr.validation import Parser, count
+from dwmr.runs.ensemble import LEGEND, Spread, cell_text
+from dwmr.views.figures import figure_formats
+from dwmr.controllers.robust import robust_poles
+from dwmr.runs.spec import RunSpec
+from dwmr.runs.sweep import ensemble_argument, report_folder, run_study, write_table
 from dwmr.versions import produced_by
 
 LAMBDA_MATCHED = 1.0  # rad/s
@@ -76,7 +76,7 @@ def _robust(T: float, lam: float) -> dict:
 
 def _kanayama(lam: float, ff: str) -> dict:
     """Longitudinal mode lam; lateral modes (lam, 1.2 lam) at the nominal speed V_NOM (0.2 m/s)."""
-    from dwmr.baselines.kanayama import V_NOM
+    from dwmr.controllers.kanayama import V_NOM
 
     return {"kx": lam, "ktheta": 2.2 * lam / V_NOM, "ky": 1.2 * lam**2 / V_NOM**2, "feedforward": ff}
 
@@ -85,7 +85,7 @@ def _tracker(name: str, T: float, lam: float) -> dict:
     """A tracker's options at bandwidth lam: its module's `matched_options` (derivations there)."""
     import importlib
 
-    return importlib.import_module(f"dwmr.baselines.{name}").matched_options(lam, T)
+    return importlib.import_module(f"dwmr.controllers.{name}").matched_options(lam, T)
 
 
 @dataclass(frozen=True)
@@ -487,7 +487,7 @@ def plot(rows: list[dict], name: Callable[[str], Path], formats: tuple[str, ...]
     from matplotlib.patches import Patch
     from matplotlib.ticker import NullLocator
 
-    from dwmr.figures import design_styles, readable_log_axis
+    from dwmr.views.figures import design_styles, readable_log_axis
 
     g = groups(rows)
     Ts = np.array(sorted({r["T"] for r in rows}))

@@ -20,11 +20,11 @@ import itertools
 import sys
 from pathlib import Path
 
-from dwmr.arguments import Parser, count, parse_number, subset_of
-from dwmr.baselines import TRACKERS
-from dwmr.spec import RunSpec
-from dwmr.ensemble import LEGEND, cell, cell_text
-from dwmr.sweep import ensemble_argument, run_study, write_table
+from dwmr.validation import Parser, count, parse_number, subset_of
+from dwmr.controllers import TRACKERS
+from dwmr.runs.spec import RunSpec
+from dwmr.runs.ensemble import LEGEND, cell, cell_text
+from dwmr.runs.sweep import ensemble_argument, run_study, write_table
 from dwmr.versions import produced_by
 
 LAMBDA = 1.0  # rad/s, the sampling study's matched bandwidth
@@ -38,7 +38,7 @@ SCENARIOS = {"zero_error": (0.0, 0.0, 0.0), "initial_error": INIT_ERROR}
 def matched(name: str, T: float) -> dict:
     import importlib
 
-    options = importlib.import_module(f"dwmr.baselines.{name}").matched_options(LAMBDA, T)
+    options = importlib.import_module(f"dwmr.controllers.{name}").matched_options(LAMBDA, T)
     return {**options, "feedforward": "held"} if name in FOLLOWERS else options
 
 

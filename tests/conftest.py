@@ -10,7 +10,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from dwmr.runlog import Event, RunLog  # noqa: E402
+from dwmr.logs.runlog import Event, RunLog  # noqa: E402
 
 TRACE_COLUMNS = ("t", "x1", "x2", "theta0", "phi_r", "phi_l", "v_r", "v_l")
 
@@ -108,7 +108,7 @@ def make_synthetic_log(samples: int = 60, T: float = 0.5, mujoco: bool = True, t
             ]
         )
         trace_columns = TRACE_COLUMNS
-    config = {  # namespaced as dwmr.loop writes it
+    config = {  # namespaced as dwmr.runs.loop writes it
         "controller": {"controller": "exact", "eps": 0.05,
                        "poles": {"e1": [0.999, 0.99], "e2": [0.95, 0.94, 0.1], "et1": [0.989]}},
         "plant": {"plant": "mujoco" if mujoco else "kinematic"},

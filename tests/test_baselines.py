@@ -1,4 +1,4 @@
-"""The baseline controllers of the sampling-period study (dwmr.baselines) in the loop of dwmr.loop.
+"""The baseline controllers of the sampling-period study (dwmr.controllers) in the loop of dwmr.runs.loop.
 
 What is shown:
 - the Euler-model law is exact on the model it was designed on, obeys its error recursion there,
@@ -15,16 +15,16 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from dwmr.baselines import DFLController, EulerController, KanayamaController
-from dwmr.baselines.dfl import KD, KP
-from dwmr.baselines.euler import default_poles
-from dwmr.baselines.kanayama import KTHETA, KX, KY
-from dwmr.controller import ControlFailure
-from dwmr.kinematics import step_euler, step_exact
-from dwmr.loop import run
-from dwmr.plant import KinematicPlant
-from dwmr.references import PREVIEW, Reference, make_reference
-from dwmr.registry import CONTROLLERS, PATHS
+from dwmr.controllers import DFLController, EulerController, KanayamaController
+from dwmr.controllers.dfl import KD, KP
+from dwmr.controllers.euler import default_poles
+from dwmr.controllers.kanayama import KTHETA, KX, KY
+from dwmr.controllers.base import ControlFailure
+from dwmr.model.kinematics import step_euler, step_exact
+from dwmr.runs.loop import run
+from dwmr.plants.base import KinematicPlant
+from dwmr.model.references import PREVIEW, Reference, make_reference
+from dwmr.runs.registry import CONTROLLERS, PATHS
 
 BASELINE_NAMES = ["euler", "dfl", "kanayama"]
 
@@ -184,7 +184,7 @@ def test_dfl_corrects_an_initial_error_at_its_designed_rate(path, until):
     e'(0) = 0 (robot and reference at rest): e(t) = e0 (l2 e^{l1 t} - l1 e^{l2 t}) / (l2 - l1).
     At T = 0.01 s the emulation, less its zero-error run, must follow it to a few per cent of |e0|. On the paper path only the
     first line is compared: at its end the reference stops, xi passes near 0 with an error, and the
-    law is singular there (see dwmr/baselines/dfl.py); the circle and figure-eight never stop."""
+    law is singular there (see dwmr/controllers/dfl.py); the circle and figure-eight never stop."""
     T, e0 = 0.01, np.array([0.03, -0.04])
     s, nominal = with_and_without_error(DFLController, path, T, (*e0, 0.1))
     t = s["t"]

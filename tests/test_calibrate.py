@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from dwmr.calibrate import calibrate, main as calibrate_main
-from dwmr.calibration import read_calibration
+from dwmr.studies.calibrate import calibrate, main as calibrate_main
+from dwmr.model.calibration import read_calibration
 from dwmr.cli import main as dwmr_main
-from dwmr.spec import RunSpec, simulate
+from dwmr.runs.spec import RunSpec, simulate
 
 
 def effective_geometry(faults: dict) -> np.ndarray:
@@ -56,7 +56,7 @@ def test_calibration_finds_the_effective_geometry_and_removes_the_error_floor(tm
     # (~0.1 mm): calibration finds what the MJCF's nominal 65 mm does not say
     geometric = 0.065 * np.array([faults.get("radius_right_scale", 1.0), 1.0])
     assert np.all((fitted[:2] < geometric) & (fitted[:2] > geometric * (1 - 2e-3)))
-    # the best design of the paper path on calibrated odometry (the linear MPC, dwmr/baselines/mpc.py)
+    # the best design of the paper path on calibrated odometry (the linear MPC, dwmr/controllers/mpc.py)
     calibration = history[-1].fitted.as_dict()
     assert paper_error("mpc", faults, calibration) <= target
     if faults:  # without calibration the same robot misses by decimetres

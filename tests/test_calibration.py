@@ -1,12 +1,12 @@
-"""The UMBmark fit (dwmr.calibration) on its own model, and the calibration file."""
+"""The UMBmark fit (dwmr.model.calibration) on its own model, and the calibration file."""
 import json
 
 import numpy as np
 import pytest
 
-from dwmr.calibration import (Manoeuvre, OdometryParams, fit, predicted_errors, read_calibration, true_end,
+from dwmr.model.calibration import (Manoeuvre, OdometryParams, fit, predicted_errors, read_calibration, true_end,
                               write_calibration)
-from dwmr.references import _segment
+from dwmr.model.references import _segment
 
 T = 0.5
 NOMINAL = OdometryParams.nominal(0.065, 0.144)
@@ -44,7 +44,7 @@ def test_fit_recovers_the_geometry_its_model_generated(scales):
 
 
 def rolled_end(inputs: np.ndarray, T: float, odometry: OdometryParams, truth: OdometryParams) -> np.ndarray:
-    """End pose from the origin, by the wheels' own rolling (independent of dwmr.calibration): over a
+    """End pose from the origin, by the wheels' own rolling (independent of dwmr.model.calibration): over a
     sample the wheel angles the odometry asks for are T (u1 +- (b_o / 2) u2) / r_o, each wheel rolls
     its true radius times its angle, d_R and d_L, and the robot moves on the circle those two
     distances make, turning by (d_R - d_L) / b about the centre at distance R = (d_R + d_L) / (2 turn)
@@ -137,7 +137,7 @@ def test_bad_calibration_files_get_one_line(tmp_path, text, why):
 
 # -- the calibration in a run ---------------------------------------------------------------------
 from dwmr.cli import main as dwmr_main  # noqa: E402
-from dwmr.spec import RunSpec, simulate  # noqa: E402
+from dwmr.runs.spec import RunSpec, simulate  # noqa: E402
 
 CAL = {"wheel_radius_right": 0.06505, "wheel_radius_left": 0.06490, "wheel_separation": 0.2885}
 

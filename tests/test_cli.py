@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dwmr.references import make_reference
+from dwmr.model.references import make_reference
 
 SIGNAL_COLUMNS = ["k", "t", "x1", "x2", "theta0", "xi1", "xi2", "x1_d", "x2_d", "theta0_d", "w1", "w2", "law",
                   "e1", "e2", "e3", "x1_true", "x2_true", "theta0_true"]
@@ -150,7 +150,7 @@ def test_throughput_prints_its_figures():
 @pytest.mark.slow
 def test_a_fault_on_the_command_line_is_the_runs_fault(tmp_path):
     """--fault NAME=VALUE is RunSpec(plant_options={"faults": {NAME: VALUE}}): the same run, number for number."""
-    from dwmr.spec import RunSpec, simulate
+    from dwmr.runs.spec import RunSpec, simulate
 
     out = tmp_path / "run"
     res = dwmr("run", "circle", "--out", str(out), "--no-rrd", "--no-figures",

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dwmr.spec import RunSpec
+from dwmr.runs.spec import RunSpec
 
 STUDY = Path(__file__).resolve().parents[1] / "experiments" / "conditioning.py"
 

@@ -1,10 +1,10 @@
-"""Study grids from TOML (dwmr.config.read_grid): every combination, dotted options, clear errors."""
+"""Study grids from TOML (dwmr.runs.config.read_grid): every combination, dotted options, clear errors."""
 from __future__ import annotations
 
 import pytest
 
-from dwmr.config import read_grid
-from dwmr.spec import RunSpec
+from dwmr.runs.config import read_grid
+from dwmr.runs.spec import RunSpec
 
 
 def test_a_grid_is_every_combination_over_the_shared_fields(tmp_path):

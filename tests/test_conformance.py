@@ -1,7 +1,7 @@
-"""Every registered controller on every registered plant, held to the contract of dwmr.controller
+"""Every registered controller on every registered plant, held to the contract of dwmr.controllers.base
 (in the style of dm_control's suite_test.py: one test run over every registered component).
 
-A controller joins these tests by registering in dwmr.registry.CONTROLLERS. Each is built with
+A controller joins these tests by registering in dwmr.runs.registry.CONTROLLERS. Each is built with
 its default options, `Factory(T)`, and run on the circle at T = 0.5 s (30 samples, speeds up to
 0.45 m/s and 0.9 rad/s: every controller turns and stops).
 """
@@ -12,12 +12,12 @@ import json
 import numpy as np
 import pytest
 
-from dwmr.controller import ControlFailure
-from dwmr.loop import GENERIC_COLUMNS
-from dwmr.metrics import compute_metrics
-from dwmr.references import make_reference
-from dwmr.registry import CONTROLLERS, PLANTS
-from dwmr.spec import RunSpec, simulate
+from dwmr.controllers.base import ControlFailure
+from dwmr.runs.loop import GENERIC_COLUMNS
+from dwmr.logs.metrics import compute_metrics
+from dwmr.model.references import make_reference
+from dwmr.runs.registry import CONTROLLERS, PLANTS
+from dwmr.runs.spec import RunSpec, simulate
 
 T = 0.5
 PAIRS = [(c, p) for c in CONTROLLERS for p in PLANTS]
@@ -112,14 +112,14 @@ class _Declares:
         pass
 
     def act(self, k, pose):
-        from dwmr.controller import Action
+        from dwmr.controllers.base import Action
 
         return Action(0.0, 0.0, columns={c: 1.0 for c in self.returns})
 
 
 def test_the_loop_holds_a_controller_to_its_declared_columns():
-    from dwmr.loop import run
-    from dwmr.plant import KinematicPlant
+    from dwmr.runs.loop import run
+    from dwmr.plants.base import KinematicPlant
 
     ref = make_reference("circle", T)
     log = run(_Declares(T, columns=("a",), returns=("a", "b")), KinematicPlant(T), ref)

@@ -184,7 +184,7 @@ def test_the_readme_grid_runs_through_dwmr_sweep_on_both_plants(work):
 def test_the_readme_python_api_block_runs(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
-    exec(readme_block("python", "from dwmr.spec import RunSpec, execute, simulate"), namespace)
+    exec(readme_block("python", "from dwmr.runs.spec import RunSpec, execute, simulate"), namespace)
     assert namespace["log"].failure is None and namespace["metrics"]["controller"] == "kanayama"
     check_run_dir(tmp_path / "runs" / "kanayama", own=("e_x", "e_y", "e_theta"))
 

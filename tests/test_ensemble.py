@@ -1,4 +1,4 @@
-"""Round-off ensembles (dwmr.ensemble): the members' offsets, the spread of a figure, and a run's
+"""Round-off ensembles (dwmr.runs.ensemble): the members' offsets, the spread of a figure, and a run's
 ensemble.csv and metrics.json `ensemble` against each other."""
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ import sys
 import numpy as np
 import pytest
 
-from dwmr.ensemble import FLOOR, MARK, ROUNDOFF, SENSITIVE, Spread, check_members, offset, spread
-from dwmr.metrics import FIGURES
-from dwmr.spec import RunSpec, execute
+from dwmr.runs.ensemble import FLOOR, MARK, ROUNDOFF, SENSITIVE, Spread, check_members, offset, spread
+from dwmr.logs.metrics import FIGURES
+from dwmr.runs.spec import RunSpec, execute
 
 SHORT = {"line1": 1.0, "radius": 0.5, "line2": 1.0}  # the paper's path shape, a few samples long
 

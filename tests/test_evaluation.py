@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from dwmr.evaluation import SETTLE_M, TRANSIENT_S, model_step_error, path_deviation, performance, transient
-from dwmr.kinematics import step_euler, step_exact
-from dwmr.runlog import RunLog
-from dwmr.spec import RunSpec, simulate
+from dwmr.logs.evaluation import SETTLE_M, TRANSIENT_S, model_step_error, path_deviation, performance, transient
+from dwmr.model.kinematics import step_euler, step_exact
+from dwmr.logs.runlog import RunLog
+from dwmr.runs.spec import RunSpec, simulate
 
 
 def two_sample_log(true_theta0, u1, u2, T=1.0):
@@ -47,8 +47,8 @@ def test_a_parallel_offset_is_measured_as_such(T):
 @pytest.mark.slow
 def test_arc_distance_matches_a_dense_sampling_of_the_arc():
     """Closed form against brute force: 20 000 points along each arc (spacing <= 2.5e-5 m)."""
-    from dwmr.evaluation import arc_distance
-    from dwmr.kinematics import step_exact
+    from dwmr.logs.evaluation import arc_distance
+    from dwmr.model.kinematics import step_exact
 
     rng = np.random.default_rng(3)
     n, T = 40, 0.5
@@ -66,7 +66,7 @@ def test_arc_distance_matches_a_dense_sampling_of_the_arc():
 
 def test_a_dense_trace_on_the_path_is_at_zero_deviation():
     """A 1 kHz trace lying on the reference's arcs is on the path, wherever it falls between their points."""
-    from dwmr.kinematics import step_exact
+    from dwmr.model.kinematics import step_exact
 
     T, n = 0.5, 12
     u_d = np.column_stack([np.full(n, 0.4), np.linspace(0.0, 1.2, n)])
@@ -84,7 +84,7 @@ def test_a_dense_trace_on_the_path_is_at_zero_deviation():
 
 def brute_force_deviation(log: RunLog) -> float:
     """The definition, tried in full: every trace point against every arc of its window."""
-    from dwmr.evaluation import SUBSAMPLES, WINDOW_S, _arcs, arc_distance
+    from dwmr.logs.evaluation import SUBSAMPLES, WINDOW_S, _arcs, arc_distance
 
     s, T, n = log.signals, log.T, log.samples
     ref_pose = np.column_stack([s["x1_d"], s["x2_d"], s["theta0_d"]])
@@ -116,7 +116,7 @@ def brute_force_deviation(log: RunLog) -> float:
     pytest.param("figure8", "mujoco", 0.05, (0.02, 0.0, 0.0), 0, marks=pytest.mark.slow),
 ])
 def test_the_pruned_deviation_is_the_brute_force_one_exactly(path, plant, T, init_error, lag):
-    from dwmr.spec import RunSpec, simulate
+    from dwmr.runs.spec import RunSpec, simulate
 
     log = simulate(RunSpec(path=path, plant=plant, T=T, init_error=init_error))
     if lag:  # the reference as the robot would see it `lag` samples late: far from its own sample

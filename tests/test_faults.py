@@ -1,6 +1,6 @@
 """Faults of the MuJoCo plant: each changes what it claims, by the amount arithmetic predicts.
 
-Nominal figures used below (models/README.md, dwmr.prototype.motor): r = 0.065 m, l = 0.144 m,
+Nominal figures used below (models/README.md, dwmr.plants.prototype.motor): r = 0.065 m, l = 0.144 m,
 8.2 kg, static load 26.4 N per wheel and 13.8 N per castor, torque gain N Kt / R = 0.1 N m/V,
 back-EMF damping 0.048 + gearbox viscous 0.002 N m s/rad, Coulomb 0.06 N m, encoder
 N * 1000 / 2 pi = 4774.6 counts per wheel radian, speed window W = 5 ticks of 1 ms, kp = 32 V s/rad.
@@ -14,11 +14,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from dwmr.prototype.faults import NOMINAL_BATTERY_V, SLIP_PATCH_BUMP, Faults
-from dwmr.prototype.inner_loop import InnerLoopParams
-from dwmr.prototype.model import ModelParams
-from dwmr.prototype.motor import MotorParams, steady_speed
-from dwmr.prototype.plant import MujocoPlant
+from dwmr.plants.prototype.faults import NOMINAL_BATTERY_V, SLIP_PATCH_BUMP, Faults
+from dwmr.plants.prototype.inner_loop import InnerLoopParams
+from dwmr.plants.prototype.model import ModelParams
+from dwmr.plants.prototype.motor import MotorParams, steady_speed
+from dwmr.plants.prototype.plant import MujocoPlant
 
 R, L = 0.065, 0.144
 CPW = 30 * 1000 / (2 * math.pi)  # counts per wheel radian
@@ -340,7 +340,7 @@ def test_castor_friction_drags_and_slows_turns():
 def test_numpy_integers_and_floats_are_accepted_as_faults():
     import numpy as np
 
-    from dwmr.prototype.faults import Faults
+    from dwmr.plants.prototype.faults import Faults
 
     f = Faults(seed=np.int64(3), encoder_noise_counts=np.float32(1.5), delay_s=np.int64(0))
     assert f.seed == 3 and type(f.seed) is int and f == Faults(seed=3, encoder_noise_counts=1.5)

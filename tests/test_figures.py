@@ -1,11 +1,11 @@
-"""The PNG figures of a run (dwmr.figures): written, plausible, not blank."""
+"""The PNG figures of a run (dwmr.views.figures): written, plausible, not blank."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 from matplotlib import image
 
-from dwmr.figures import write_figures
+from dwmr.views.figures import write_figures
 
 NAMES = ["fig5_path.png", "fig6_commutation.png", "fig7_inputs.png", "fig8_voltages.png", "fig9_errors.png",
          "controller.png"]
@@ -64,7 +64,7 @@ def test_kinematic_plant_without_voltages(tmp_path, kinematic_log):
 
 @pytest.mark.slow
 def test_failed_run_still_draws(tmp_path, synthetic_log):
-    from dwmr.runlog import Event
+    from dwmr.logs.runlog import Event
 
     synthetic_log.failure = "w~ singular at sample 30"
     synthetic_log.events.append(Event(30, 15.0, "failure", "w~ singular"))
@@ -108,7 +108,7 @@ def test_a_controller_without_the_papers_columns_gets_no_paper_panels(tmp_path, 
 
 from matplotlib.transforms import Bbox  # noqa: E402
 
-from dwmr import figures  # noqa: E402
+from dwmr.views import figures  # noqa: E402
 
 
 def _layout(fig):

@@ -7,13 +7,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from dwmr.prototype.faults import IDEALISED_FRICTION, Faults
-from dwmr.prototype.friction import FRICTION_SOLIMP, StribeckFriction
-from dwmr.prototype.inner_loop import InnerLoopParams
-from dwmr.prototype.model import ModelParams, compile_model
-from dwmr.prototype.motor import IDENTIFIED_RATIO, MotorParams, identified, steady_speed, stribeck_level
-from dwmr.evaluation import position_error
-from dwmr.prototype.plant import MujocoPlant
+from dwmr.plants.prototype.faults import IDEALISED_FRICTION, Faults
+from dwmr.plants.prototype.friction import FRICTION_SOLIMP, StribeckFriction
+from dwmr.plants.prototype.inner_loop import InnerLoopParams
+from dwmr.plants.prototype.model import ModelParams, compile_model
+from dwmr.plants.prototype.motor import IDENTIFIED_RATIO, MotorParams, identified, steady_speed, stribeck_level
+from dwmr.logs.evaluation import position_error
+from dwmr.plants.prototype.plant import MujocoPlant
 
 MOTOR = MotorParams()
 R = 0.065
@@ -336,10 +336,10 @@ def test_bad_friction_parameters_are_rejected_by_name():
 
 def paper_run(plant: MujocoPlant):
     """Section 5.2's run (the RunSpec defaults) on this plant."""
-    from dwmr.gains import PAPER_POLES
-    from dwmr.laws import CommutedController
-    from dwmr.loop import run
-    from dwmr.references import make_reference
+    from dwmr.model.gains import PAPER_POLES
+    from dwmr.controllers.paper import CommutedController
+    from dwmr.runs.loop import run
+    from dwmr.model.references import make_reference
 
     return run(CommutedController(0.5, poles=PAPER_POLES, eps=0.05), plant, make_reference("paper", 0.5))
 

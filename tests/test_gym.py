@@ -10,8 +10,8 @@ gymnasium = pytest.importorskip("gymnasium", reason="the optional extra dwmr[gym
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 import dwmr.gym  # noqa: E402,F401  (registers the environment)
-from dwmr.prototype.motor import MotorParams, steady_speed  # noqa: E402
-from dwmr.spec import RunSpec, build, simulate  # noqa: E402
+from dwmr.plants.prototype.motor import MotorParams, steady_speed  # noqa: E402
+from dwmr.runs.spec import RunSpec, build, simulate  # noqa: E402
 
 ENCODER_FAULTS = {"faults": {"encoder_noise_counts": 2.0, "missed_count_prob": 0.01, "seed": 0}}
 

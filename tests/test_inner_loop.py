@@ -7,19 +7,19 @@ import mujoco
 import numpy as np
 import pytest
 
-from dwmr.kinematics import step_exact
-from dwmr.prototype.inner_loop import (
+from dwmr.model.kinematics import step_exact
+from dwmr.plants.prototype.inner_loop import (
     InnerLoopParams,
     SpeedEstimator,
     WheelPID,
     encoder_counts,
 )
-from dwmr.prototype.model import load_scene
-from dwmr.prototype.motor import MotorParams, feedforward_voltage, steady_speed
-from dwmr.prototype.odometry import Odometry
-from dwmr.prototype.faults import Faults
-from dwmr.prototype.injection import FaultyEncoder
-from dwmr.prototype.plant import MujocoPlant
+from dwmr.plants.prototype.model import load_scene
+from dwmr.plants.prototype.motor import MotorParams, feedforward_voltage, steady_speed
+from dwmr.plants.prototype.odometry import Odometry
+from dwmr.plants.prototype.faults import Faults
+from dwmr.plants.prototype.injection import FaultyEncoder
+from dwmr.plants.prototype.plant import MujocoPlant
 
 R_NOM = 0.065
 

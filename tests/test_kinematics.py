@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from dwmr.extended import lemma46, lemma46_inverse
-from dwmr.kinematics import body_velocities, psi, step_euler, step_exact, wheel_speeds
+from dwmr.model.extended import lemma46, lemma46_inverse
+from dwmr.model.kinematics import body_velocities, psi, step_euler, step_exact, wheel_speeds
 
 
 def ode_step(pose, u, T):

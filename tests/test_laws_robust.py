@@ -5,13 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from dwmr.extended import outputs
-from dwmr.laws_point import ExactPoint
-from dwmr.laws_robust import COMBINES, ORIGINS, POLE_MAPS, ExactRobust, robust_poles
-from dwmr.loop import run
-from dwmr.plant import KinematicPlant
-from dwmr.references import Reference, make_reference
-from dwmr.registry import PATHS
+from dwmr.model.extended import outputs
+from dwmr.controllers.point import ExactPoint
+from dwmr.controllers.robust import COMBINES, ORIGINS, POLE_MAPS, ExactRobust, robust_poles
+from dwmr.runs.loop import run
+from dwmr.plants.base import KinematicPlant
+from dwmr.model.references import Reference, make_reference
+from dwmr.runs.registry import PATHS
 
 STUDY_T = (0.05, 0.1, 0.2, 0.5, 1.0)
 VARIANTS = [dict(origin=o, pole_map=p, combine=c) for o, p, c in itertools.product(ORIGINS, POLE_MAPS, COMBINES)]

@@ -1,4 +1,4 @@
-"""Watching a run live: the run streamed in batches (dwmr.recording.LiveStream) holds what run.rrd
+"""Watching a run live: the run streamed in batches (dwmr.views.recording.LiveStream) holds what run.rrd
 holds; `dwmr run --connect` to a local `rerun --serve-grpc`; one-line errors for --spawn and
 --connect where they cannot work."""
 from __future__ import annotations
@@ -17,9 +17,9 @@ import pyarrow as pa
 import pytest
 import rerun as rr
 
-from dwmr.metrics import compute_metrics
-from dwmr.recording import APP_ID, LiveStream, grpc_url, write_rrd
-from dwmr.spec import RunSpec, simulate
+from dwmr.logs.metrics import compute_metrics
+from dwmr.views.recording import APP_ID, LiveStream, grpc_url, write_rrd
+from dwmr.runs.spec import RunSpec, simulate
 
 # the time columns of a temporal component, and the component: what a viewer shows over time
 TEMPORAL = [

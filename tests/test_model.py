@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from dwmr.prototype.model import (
+from dwmr.plants.prototype.model import (
     ROBOT_XML,
     SCENE_XML,
     ModelParams,
@@ -15,10 +15,10 @@ from dwmr.prototype.model import (
     compile_model,
     load_scene,
 )
-from dwmr.prototype.motor import MotorParams
-from dwmr.prototype.plant import MujocoPlant
+from dwmr.plants.prototype.motor import MotorParams
+from dwmr.plants.prototype.plant import MujocoPlant
 
-from dm_control import mjcf  # noqa: E402  (after dwmr.prototype.model has set MUJOCO_GL)
+from dm_control import mjcf  # noqa: E402  (after dwmr.plants.prototype.model has set MUJOCO_GL)
 
 
 @pytest.fixture(scope="module")

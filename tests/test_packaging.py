@@ -44,7 +44,7 @@ def test_wheel_ships_the_model_folder(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     for f in ("dwmr.xml", "scene.xml", "README.md"):
         assert f"dwmr/models/{f}" in names
-    assert "dwmr/prototype/kernel.py" in names
+    assert "dwmr/plants/prototype/kernel.py" in names
     assert "dwmr/constraints.txt" in names  # the lock `dwmr versions` compares against
 
 
@@ -54,8 +54,8 @@ def test_installed_copy_runs_from_any_folder(wheel, tmp_path):
     scene and simulate: nothing reaches back into the source tree."""
     site = tmp_path / "site"
     zipfile.ZipFile(wheel).extractall(site)
-    code = ("import dwmr, numpy as np; from dwmr.prototype.plant import MujocoPlant; "
-            "from dwmr.prototype.model import SCENE_XML; p = MujocoPlant(0.5); p.reset(np.zeros(3)); "
+    code = ("import dwmr, numpy as np; from dwmr.plants.prototype.plant import MujocoPlant; "
+            "from dwmr.plants.prototype.model import SCENE_XML; p = MujocoPlant(0.5); p.reset(np.zeros(3)); "
             "h = p.hold(0.2, 0.0); from dwmr.versions import locked; assert locked()['mujoco']; "
             "print(dwmr.__file__, SCENE_XML, h.true[0])")
     env = {**os.environ, "PYTHONPATH": str(site)}

@@ -18,10 +18,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dwmr.observations import paper_observations
-from dwmr.prototype.faults import IDEALISED_FRICTION, Faults
-from dwmr.prototype.motor import MotorParams
-from dwmr.prototype.plant import MujocoPlant
+from dwmr.runs.observations import paper_observations
+from dwmr.plants.prototype.faults import IDEALISED_FRICTION, Faults
+from dwmr.plants.prototype.motor import MotorParams
+from dwmr.plants.prototype.plant import MujocoPlant
 from test_friction import paper_run
 
 MOTOR = MotorParams()

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from dwmr import cli
-from dwmr.spec import RunSpec, execute, simulate
+from dwmr.runs.spec import RunSpec, execute, simulate
 
 CSV = "x,y,v\n0,0,0.3\n1,0.4,0.3\n2,0,0.2\n3,-0.4,0.3\n4,0,0.3\n"
 TOML = """# a closed loop, twice round
@@ -137,8 +137,8 @@ def test_the_command_line_itself_exits_2_with_one_line_on_a_bad_file(tmp_path):
 
 
 def test_help_describes_every_track_in_one_line():
-    from dwmr.paths.tracks import TRACKS
-    from dwmr.registry import PATHS
+    from dwmr.model.paths.tracks import TRACKS
+    from dwmr.runs.registry import PATHS
 
     listing = PATHS.listing()
     for name in TRACKS:
@@ -149,7 +149,7 @@ def test_help_describes_every_track_in_one_line():
 def test_a_path_file_is_a_user_source_and_an_edited_one_is_a_new_sweep_run(tmp_path):
     from pathlib import Path
 
-    from dwmr.sweep import run_id
+    from dwmr.runs.sweep import run_id
 
     path = write(tmp_path, "wave.csv", CSV)
     spec = RunSpec(path=path, plant="kinematic")

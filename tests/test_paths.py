@@ -9,16 +9,16 @@ from scipy.interpolate import CubicSpline
 from scipy.integrate import quad
 from scipy.optimize import minimize_scalar, newton
 
-from dwmr.laws import CommutedController
-from dwmr.loop import run
-from dwmr.paths import tracks
-from dwmr.registry import PATHS
-from dwmr.paths.curve import lines_and_arcs, smooth_turns, spline
-from dwmr.paths.deviation import CurveProjection, curve_errors
-from dwmr.paths.profile import GRID_M, Limits, fastest
-from dwmr.paths.sampled import on_curve
-from dwmr.plant import KinematicPlant
-from dwmr.robot_geometry import NOMINAL
+from dwmr.controllers.paper import CommutedController
+from dwmr.runs.loop import run
+from dwmr.model.paths import tracks
+from dwmr.runs.registry import PATHS
+from dwmr.model.paths.curve import lines_and_arcs, smooth_turns, spline
+from dwmr.logs.deviation import CurveProjection, curve_errors
+from dwmr.model.paths.profile import GRID_M, Limits, fastest
+from dwmr.model.paths.sampled import on_curve
+from dwmr.plants.base import KinematicPlant
+from dwmr.model.geometry import NOMINAL
 
 HALF_AXLE, WHEEL_RADIUS = NOMINAL.half_axle, NOMINAL.wheel_radius
 

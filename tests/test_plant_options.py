@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from dwmr.prototype.faults import Faults
-from dwmr.prototype.inner_loop import InnerLoopParams
-from dwmr.prototype.model import ModelParams
-from dwmr.prototype.motor import MotorParams
-from dwmr.prototype.plant import MujocoPlant
+from dwmr.plants.prototype.faults import Faults
+from dwmr.plants.prototype.inner_loop import InnerLoopParams
+from dwmr.plants.prototype.model import ModelParams
+from dwmr.plants.prototype.motor import MotorParams
+from dwmr.plants.prototype.plant import MujocoPlant
 
 
 def _drive(plant: MujocoPlant) -> list:

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from dwmr.plant import Hold, PlantFailure
-from dwmr.prototype.model import ModelParams
-from dwmr.prototype.motor import MotorParams
-from dwmr.prototype.plant import MujocoPlant
+from dwmr.plants.base import Hold, PlantFailure
+from dwmr.plants.prototype.model import ModelParams
+from dwmr.plants.prototype.motor import MotorParams
+from dwmr.plants.prototype.plant import MujocoPlant
 
 EXTRAS = {"v_r", "v_l", "omega_r", "omega_l", "u1_meas", "u2_meas", "sat"}
 
@@ -191,7 +191,7 @@ def test_a_tilted_chassis_raises_plant_failure_at_its_first_row(axis):
     """The health check's tilt limit (TILT_LIMIT, 0.05 rad, about any horizontal axis) on
     synthetic rows at rest height: 0.049 rad passes, 0.051 rad at row 3 fails naming its time and
     tilt; a yaw of any size is not a tilt."""
-    from dwmr.prototype.physics import TILT_LIMIT
+    from dwmr.plants.prototype.physics import TILT_LIMIT
 
     physics = MujocoPlant(0.5).physics
 

@@ -1,4 +1,4 @@
-"""The .rrd written by dwmr.recording, read back without a viewer (rr.chunk.RrdReader)."""
+"""The .rrd written by dwmr.views.recording, read back without a viewer (rr.chunk.RrdReader)."""
 from __future__ import annotations
 
 
@@ -7,7 +7,7 @@ import pyarrow as pa
 import pytest
 import rerun as rr
 
-from dwmr.recording import SIGNALS, write_rrd
+from dwmr.views.recording import SIGNALS, write_rrd
 from rrdtools import seconds, static, temporal
 
 SIGNAL_COLUMNS = [col for col, _, _ in SIGNALS] + ["xi1", "xi2", "w1", "w2", "dist"]  # generic, then declared
@@ -168,7 +168,7 @@ def test_a_real_runs_recording_shows_its_metrics_and_namespaced_config(tmp_path)
     configuration is shown per part."""
     import json
 
-    from dwmr.spec import RunSpec, execute
+    from dwmr.runs.spec import RunSpec, execute
 
     out = tmp_path / "run"
     metrics = execute(RunSpec(path="circle", plant="kinematic"), out, figures=False)

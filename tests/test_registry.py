@@ -5,9 +5,9 @@ import sys
 
 import pytest
 
-from dwmr.options import assign, build, merge, parse_assignment, parse_value
-from dwmr.registry import CONTROLLERS, PATHS, PLANTS, Registry, absolute
-from dwmr.spec import RunSpec, simulate
+from dwmr.runs.options import assign, build, merge, parse_assignment, parse_value
+from dwmr.runs.registry import CONTROLLERS, PATHS, PLANTS, Registry, absolute
+from dwmr.runs.spec import RunSpec, simulate
 
 
 def test_the_built_ins_are_registered_and_listed():
@@ -22,8 +22,8 @@ def test_the_built_ins_are_registered_and_listed():
 def test_listing_the_registries_does_not_import_mujoco():
     import subprocess
 
-    code = ("import sys; from dwmr.registry import CONTROLLERS, PATHS; CONTROLLERS.listing(); PATHS.listing(); "
-            "from dwmr.spec import RunSpec, simulate; simulate(RunSpec(path='circle', plant='kinematic')); "
+    code = ("import sys; from dwmr.runs.registry import CONTROLLERS, PATHS; CONTROLLERS.listing(); PATHS.listing(); "
+            "from dwmr.runs.spec import RunSpec, simulate; simulate(RunSpec(path='circle', plant='kinematic')); "
             "print('mujoco' in sys.modules)")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
@@ -31,9 +31,9 @@ def test_listing_the_registries_does_not_import_mujoco():
 
 
 def test_a_factory_from_a_module_or_a_file(tmp_path):
-    assert RunSpec(controller="dwmr.baselines.kanayama:KanayamaController").controller.endswith(":KanayamaController")
+    assert RunSpec(controller="dwmr.controllers.kanayama:KanayamaController").controller.endswith(":KanayamaController")
     law = tmp_path / "law.py"
-    law.write_text("from dwmr.baselines.kanayama import KanayamaController as Law\n")
+    law.write_text("from dwmr.controllers.kanayama import KanayamaController as Law\n")
     spec = RunSpec(path="circle", plant="kinematic", controller=f"{law}:Law", controller_options={"kx": 0.2})
     log = simulate(spec)
     assert log.failure is None and log.config["controller"]["gains"]["kx"] == 0.2
@@ -42,8 +42,8 @@ def test_a_factory_from_a_module_or_a_file(tmp_path):
 @pytest.mark.parametrize("text, match", [
     ("nosuchfile.py:Law", "no such file"),
     ("dwmr.nosuchmodule:Law", "no module named 'dwmr.nosuchmodule'"),
-    ("dwmr.laws:NoSuchLaw", "dwmr.laws has no 'NoSuchLaw'"),
-    ("dwmr.laws:PAPER_POLES", "is not callable"),
+    ("dwmr.controllers.paper:NoSuchLaw", "dwmr.controllers.paper has no 'NoSuchLaw'"),
+    ("dwmr.controllers.paper:PAPER_POLES", "is not callable"),
     (":Law", "expected FILE.py:NAME or MODULE:NAME"),
 ])
 def test_a_bad_factory_name_is_one_clear_error(text, match):
@@ -81,8 +81,8 @@ def test_a_registry_refuses_duplicates_and_unknown_options_but_trusts_kwargs():
 
 
 def test_a_controller_registered_from_python_runs_by_name(monkeypatch):
-    from dwmr.baselines.kanayama import KanayamaController
-    from dwmr.registry import Entry
+    from dwmr.controllers.kanayama import KanayamaController
+    from dwmr.runs.registry import Entry
 
     monkeypatch.setitem(CONTROLLERS._entries, "mine", Entry("mine", KanayamaController, "test"))
     assert simulate(RunSpec(path="circle", plant="kinematic", controller="mine")).failure is None
@@ -111,7 +111,7 @@ def test_dotted_assignments_make_groups():
 
 
 def test_build_makes_typed_dataclasses():
-    from dwmr.prototype.model import ModelParams
+    from dwmr.plants.prototype.model import ModelParams
 
     p = build(ModelParams, {"payload_pos": [0.1, 0.0, 0.2], "chassis_mass": 5}, "model")
     assert p.payload_pos == (0.1, 0.0, 0.2) and type(p.chassis_mass) is float

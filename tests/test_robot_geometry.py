@@ -5,13 +5,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from dwmr import robot_geometry as geo
-from dwmr.evaluation import performance
-from dwmr.prototype.faults import Faults
-from dwmr.prototype.inner_loop import InnerLoopParams
-from dwmr.prototype.model import ModelParams, load_scene
-from dwmr.prototype.plant import MujocoPlant
-from dwmr.recording import write_rrd
+from dwmr.model import geometry as geo
+from dwmr.logs.evaluation import performance
+from dwmr.plants.prototype.faults import Faults
+from dwmr.plants.prototype.inner_loop import InnerLoopParams
+from dwmr.plants.prototype.model import ModelParams, load_scene
+from dwmr.plants.prototype.plant import MujocoPlant
+from dwmr.views.recording import write_rrd
 from rrdtools import static, temporal
 
 
@@ -98,9 +98,9 @@ def test_recording_draws_the_run_robot_where_mujoco_has_it(tmp_path, synthetic_l
 
 def test_effort_is_evaluated_with_the_simulated_axle():
     """A wider robot (and a controller that knows it): effort = T sum(u1^2 + (l u2)^2) with its l."""
-    from dwmr.laws import CommutedController
-    from dwmr.loop import run
-    from dwmr.references import make_reference
+    from dwmr.controllers.paper import CommutedController
+    from dwmr.runs.loop import run
+    from dwmr.model.references import make_reference
 
     plant = MujocoPlant(0.5, params=ModelParams(wheel_separation=0.40), loop=InnerLoopParams(half_axle=0.20))
     log = run(CommutedController(0.5), plant, make_reference("circle", 0.5))

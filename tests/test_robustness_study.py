@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dwmr.spec import RunSpec, simulate
-from dwmr.sweep import sweep
+from dwmr.runs.spec import RunSpec, simulate
+from dwmr.runs.sweep import sweep
 
 STUDY = Path(__file__).resolve().parents[1] / "experiments" / "robustness.py"
 
@@ -120,7 +120,7 @@ def test_the_quick_study_writes_its_tables_and_figures(resumed_quick_study):
 @pytest.mark.slow
 def test_a_run_failing_in_its_first_sample_keeps_a_run_directory(tmp_path):
     """A 10 kg payload 12 cm behind the axle tips the robot onto its back (castors only in front)."""
-    from dwmr.spec import execute
+    from dwmr.runs.spec import execute
 
     spec = RunSpec(plant_options={"faults": {"payload_mass": 10.0, "payload_pos": [-0.12, 0.0, 0.17]}})
     m = execute(spec, tmp_path / "run")

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from dwmr import rundir
+from dwmr.runs import rundir
 from dwmr.cli import main
-from dwmr.spec import RunSpec, execute
+from dwmr.runs.spec import RunSpec, execute
 
 FAST = ["--plant", "kinematic", "--no-rrd", "--no-figures"]
 

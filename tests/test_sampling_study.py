@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dwmr.spec import RunSpec, simulate
+from dwmr.runs.spec import RunSpec, simulate
 
 STUDY = Path(__file__).resolve().parents[1] / "experiments" / "sampling_period.py"
 
@@ -199,7 +199,7 @@ def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scena
     md = (tmp_path / "results.md").read_text()
     assert "Best design per (path, T, scenario)" in md and "| exact_point | matched |" in md
     assert "| best vs 2nd |" in md
-    from dwmr.ensemble import LEGEND
+    from dwmr.runs.ensemble import LEGEND
     from dwmr.versions import produced_by
 
     assert md.count(LEGEND) == 1 and produced_by(r["versions"] for r in rows) in md

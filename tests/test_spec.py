@@ -6,8 +6,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from dwmr.gains import PAPER_POLES, Poles
-from dwmr.spec import RunSpec, build
+from dwmr.model.gains import PAPER_POLES, Poles
+from dwmr.runs.spec import RunSpec, build
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -19,7 +19,7 @@ from dwmr.spec import RunSpec, build
     (dict(T=float("nan")), "--T"),
     (dict(eps=-1.0), "--eps"),
     (dict(eps=False), "--eps"),
-    (dict(poles={}), "poles must be a dwmr.gains.Poles or a table with e1, e2, et1, got \\{\\}"),
+    (dict(poles={}), "poles must be a dwmr.model.gains.Poles or a table with e1, e2, et1, got \\{\\}"),
     (dict(poles=[0.9, 0.8]), "poles must be"),
     (dict(poles={"e1": [0.9, 0.8], "e2": [0.9, 0.8, 0.7], "et1": [1.5]}), "--poles-et1"),
     (dict(plant_options=[("faults", {})]), "plant_options must be a table \\(dict\\) of options, got list"),

@@ -99,7 +99,7 @@ def test_fault_plots_are_readable(tmp_path):
 
 def _study_folder(tmp_path, prog, rows):
     """A folder the study wrote (its marker) holding only results.csv: what --report starts from."""
-    from dwmr.sweep import study_folder, write_table
+    from dwmr.runs.sweep import study_folder, write_table
 
     out = study_folder(tmp_path / "study", prog)
     write_table(rows, out / "results.csv")

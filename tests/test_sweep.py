@@ -1,9 +1,9 @@
 """The sweep runner: parallel, atomic run directories, no recomputation, failures recorded."""
 import json
 
-from dwmr import rundir
-from dwmr.spec import RunSpec
-from dwmr.sweep import run_id, sweep
+from dwmr.runs import rundir
+from dwmr.runs.spec import RunSpec
+from dwmr.runs.sweep import run_id, sweep
 
 
 def specs():
@@ -78,8 +78,8 @@ def test_the_batched_cost_model_does_the_plants_work():
     counts; the two differ only in floating-point order)."""
     import numpy as np
 
-    from dwmr.bench import U1, U2
-    from dwmr.throughput import BatchedInnerLoop, batch_at_rest
+    from dwmr.tools.bench import U1, U2
+    from dwmr.tools.throughput import BatchedInnerLoop, batch_at_rest
 
     plant, batch = batch_at_rest(4, 1)
     tick = BatchedInnerLoop(plant, batch, 1000)

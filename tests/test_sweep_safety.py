@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from dwmr import rundir
-from dwmr.spec import RunSpec
-from dwmr import sweep as sweep_module
-from dwmr.sweep import STUDY_MARKER, Interrupted, run_id, sweep, sweep_lock
+from dwmr.runs import rundir
+from dwmr.runs.spec import RunSpec
+from dwmr.runs import sweep as sweep_module
+from dwmr.runs.sweep import STUDY_MARKER, Interrupted, run_id, sweep, sweep_lock
 
 
 def specs(n: int = 3):
@@ -61,7 +61,7 @@ def test_a_workers_watchdog_thread_blocks_the_stop_signals_and_its_main_thread_d
     SigBlk mask in /proc), the main thread's mask is as before."""
     code = textwrap.dedent("""
         import os, threading
-        from dwmr.sweep import _worker_init
+        from dwmr.runs.sweep import _worker_init
         _worker_init(os.getppid())
         def blocked(tid):
             line = next(l for l in open(f"/proc/self/task/{tid}/status") if l.startswith("SigBlk:"))
@@ -187,7 +187,7 @@ def test_code_changes_and_force_recompute_and_an_edit_changes_the_fingerprint(tm
     shutil.copytree(Path(dwmr.__file__).parent, copy, ignore=shutil.ignore_patterns("__pycache__"))
     before = rundir.source_hash(copy)
     assert rundir.source_hash(copy) == before
-    (copy / "laws.py").write_text((copy / "laws.py").read_text() + "\n# an edit\n")
+    (copy / "controllers" / "paper.py").write_text((copy / "controllers" / "paper.py").read_text() + "\n# an edit\n")
     assert rundir.source_hash(copy) != before
 
 
@@ -195,8 +195,8 @@ def test_code_changes_and_force_recompute_and_an_edit_changes_the_fingerprint(tm
 
 STUDY = textwrap.dedent("""
     import sys
-    from dwmr.spec import RunSpec
-    from dwmr.sweep import run_study, write_table
+    from dwmr.runs.spec import RunSpec
+    from dwmr.runs.sweep import run_study, write_table
     specs = [RunSpec(path="paper", plant="kinematic", T=0.05, init_error=(0.0, 1e-4 * i, 0.0)) for i in range(N)]
     def tables(rows, name):
         write_table(rows, name("results.csv"))

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import rerun as rr
 
-from dwmr.kinematics import step_exact, wheel_speeds
-from dwmr.recording import SIGNALS
-from dwmr.references import make_reference
-from dwmr.spec import RunSpec, execute
+from dwmr.model.kinematics import step_exact, wheel_speeds
+from dwmr.views.recording import SIGNALS
+from dwmr.model.references import make_reference
+from dwmr.runs.spec import RunSpec, execute
 from rrdtools import seconds, temporal
 
 
@@ -84,7 +84,7 @@ def test_the_laws_commute_where_the_reference_says_sample_by_sample(paper_run):
 @pytest.fixture(scope="module")
 def ideal_friction_run(tmp_path_factory):
     """The paper run with the friction idealised (Coulomb-only gearboxes, exact compensation)."""
-    from dwmr.prototype.faults import IDEALISED_FRICTION
+    from dwmr.plants.prototype.faults import IDEALISED_FRICTION
 
     out = tmp_path_factory.mktemp("paper-ideal") / "run"
     metrics = execute(RunSpec(plant_options={"faults": dict(IDEALISED_FRICTION)}), out, rrd=False, figures=False)
@@ -185,7 +185,7 @@ def test_the_experiment_script_is_the_default_run():
     spec.loader.exec_module(module)
     from dataclasses import replace
 
-    from dwmr.spec import build
+    from dwmr.runs.spec import build
 
     paper, default = module.SECTION_5_2, RunSpec()
     assert build(paper)[0].describe() == build(default)[0].describe()  # its eps and poles are the defaults
@@ -197,10 +197,10 @@ def test_printed_gains_diverge_on_the_prototype():
     """Section 5.2's gains used literally (all positive, roots at -1 and near -1): on the MuJoCo
     prototype, whose inner loop never follows a command exactly, the paper run diverges (xi2
     grows without bound until the state reaches S~), where the signed gains stay within 1 cm."""
-    from dwmr.gains import PRINTED_GAINS
-    from dwmr.laws import CommutedController
-    from dwmr.loop import run
-    from dwmr.spec import build
+    from dwmr.model.gains import PRINTED_GAINS
+    from dwmr.controllers.paper import CommutedController
+    from dwmr.runs.loop import run
+    from dwmr.runs.spec import build
 
     _, plant, reference = build(RunSpec())
     log = run(CommutedController(0.5, gains=PRINTED_GAINS), plant, reference)

@@ -21,16 +21,16 @@ import math
 import numpy as np
 import pytest
 
-from dwmr.baselines._path import PathTracker
-from dwmr.baselines.lqr import LQRSteering, error_model, lqr_gain
-from dwmr.baselines.mpc import LinearMPC, chord_factor, linearise
-from dwmr.baselines.pure_pursuit import PurePursuit
-from dwmr.baselines.rear_wheel import RearWheelFeedback
-from dwmr.kinematics import step_exact, wheel_speeds
-from dwmr.loop import run
-from dwmr.plant import KinematicPlant
-from dwmr.references import Reference, make_reference
-from dwmr.robot_geometry import NOMINAL
+from dwmr.controllers._path import PathTracker
+from dwmr.controllers.lqr import LQRSteering, error_model, lqr_gain
+from dwmr.controllers.mpc import LinearMPC, chord_factor, linearise
+from dwmr.controllers.pure_pursuit import PurePursuit
+from dwmr.controllers.rear_wheel import RearWheelFeedback
+from dwmr.model.kinematics import step_exact, wheel_speeds
+from dwmr.runs.loop import run
+from dwmr.plants.base import KinematicPlant
+from dwmr.model.references import Reference, make_reference
+from dwmr.model.geometry import NOMINAL
 
 PATHS = ("paper", "circle", "figure8")  # the built-in paths
 TRACKERS = {"pure_pursuit": PurePursuit, "rear_wheel": RearWheelFeedback, "lqr": LQRSteering, "mpc": LinearMPC}
@@ -192,7 +192,7 @@ def test_rear_wheel_lyapunov_function_decreases_on_a_circle():
 
 
 def test_rear_wheel_is_singular_at_the_centre_of_curvature():
-    from dwmr.controller import ControlFailure
+    from dwmr.controllers.base import ControlFailure
 
     T = 0.1
     ref = constant_reference(T, v=0.3, omega=0.6, duration=5.0)  # centre (0, 0.5)
@@ -502,8 +502,8 @@ def test_matched_options_give_the_stated_continuous_rates_at_the_nominal_speed(l
     the per-sample weights approaches that as T -> 0; the along-track pole is exp(-lam T)."""
     from scipy.linalg import solve_continuous_are
 
-    from dwmr.baselines import lqr, mpc, pure_pursuit, rear_wheel
-    from dwmr.baselines.kanayama import V_NOM
+    from dwmr.controllers import lqr, mpc, pure_pursuit, rear_wheel
+    from dwmr.controllers.kanayama import V_NOM
 
     v, want = V_NOM, np.array([-1.2 * lam, -lam])
     Ac, Bc = np.array([[0.0, v], [0.0, 0.0]]), np.array([[0.0], [1.0]])

@@ -2,14 +2,14 @@
 import numpy as np
 import pytest
 
-from dwmr.controller import ControlFailure
-from dwmr.extended import f, outputs
-from dwmr.gains import PAPER_POLES, PRINTED_GAINS, Poles, coefficients
-from dwmr.laws import CommutedController, distance_to_multiple
-from dwmr.loop import run
-from dwmr.plant import KinematicPlant
-from dwmr.references import make_reference
-from dwmr.registry import PATHS
+from dwmr.controllers.base import ControlFailure
+from dwmr.model.extended import f, outputs
+from dwmr.model.gains import PAPER_POLES, PRINTED_GAINS, Poles, coefficients
+from dwmr.controllers.paper import CommutedController, distance_to_multiple
+from dwmr.runs.loop import run
+from dwmr.plants.base import KinematicPlant
+from dwmr.model.references import make_reference
+from dwmr.runs.registry import PATHS
 
 
 def closed_loop(path, T, init_error=(0.0, 0.0, 0.0), **kw):

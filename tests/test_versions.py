@@ -60,8 +60,8 @@ def test_dwmr_versions_lists_python_and_every_locked_package():
 
 
 def test_a_run_records_its_versions_and_whether_they_are_the_locks():
-    from dwmr.spec import RunSpec, simulate
-    from dwmr.metrics import compute_metrics
+    from dwmr.runs.spec import RunSpec, simulate
+    from dwmr.logs.metrics import compute_metrics
 
     m = compute_metrics(simulate(RunSpec(plant="kinematic", path_options={"line1": 1.0, "radius": 0.5, "line2": 1.0}, T=0.5)))
     assert m["versions"]["python"] == sys.version.split()[0]

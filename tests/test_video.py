@@ -13,7 +13,7 @@ import sys
 import numpy as np
 import pytest
 
-from dwmr.spec import RunSpec, execute, simulate
+from dwmr.runs.spec import RunSpec, execute, simulate
 
 # a short run that turns: a 0.5 m circle in 12 s at T = 0.1 s (122 samples, 12.2 s of trace)
 SPEC = RunSpec(path="circle", path_options={"radius": 0.5, "duration": 12.0}, T=0.1)
@@ -21,7 +21,7 @@ SPEC = RunSpec(path="circle", path_options={"radius": 0.5, "duration": 12.0}, T=
 
 @pytest.fixture(scope="module")
 def renderer():
-    from dwmr.video import check_renderer
+    from dwmr.views.video import check_renderer
 
     try:
         check_renderer()
@@ -47,7 +47,7 @@ def test_frames_are_posed_from_the_trace_rows_at_their_times(log):
     trace's times are sums of 1 ms steps, the frame's f / 25, an ulp apart); frame
     0 is the start (the sample-0 true pose, wheels at 0); at 30 fps frames lie between rows, and
     their poses between those rows' values."""
-    from dwmr.video import frame_times, poses
+    from dwmr.views.video import frame_times, poses
 
     cols = log.trace_columns
     tr = log.trace
@@ -73,7 +73,7 @@ def test_the_robot_is_in_view_and_moves_as_the_trace_says(log):
     displacement through the camera's own projection (worked out here from its lookat, distance
     and field of view, not by MuJoCo); tracking view: the robot stays in the middle while the
     frames change (the floor moves under it)."""
-    from dwmr.video import SceneRenderer, VideoOptions, poses
+    from dwmr.views.video import SceneRenderer, VideoOptions, poses
 
     W, H = 160, 120
     opt = VideoOptions(width=W, height=H, views=("tracking", "top"))
@@ -125,7 +125,7 @@ def test_run_writes_run_mp4_and_the_video_on_sim_time(renderer, tmp_path):
     import rerun as rr
     from rrdtools import seconds, static, temporal
 
-    from dwmr.video import VideoOptions
+    from dwmr.views.video import VideoOptions
 
     opt = VideoOptions(fps=5, width=64, height=48, views=("tracking", "top"))
     metrics = execute(SPEC, tmp_path / "run", figures=False, video=opt)
@@ -193,9 +193,9 @@ def test_a_live_stream_gets_the_video_at_the_end(renderer, tmp_path):
     import rerun as rr
     from rrdtools import temporal
 
-    from dwmr import rundir
-    from dwmr.recording import APP_ID, LiveStream
-    from dwmr.video import VideoOptions
+    from dwmr.runs import rundir
+    from dwmr.views.recording import APP_ID, LiveStream
+    from dwmr.views.video import VideoOptions
 
     rec = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4())
     streamed = tmp_path / "streamed.rrd"

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from dwmr.spec import viewer_hint
+from dwmr.runs.spec import viewer_hint
 
 
 def test_the_hint_names_the_native_viewer_with_a_display(tmp_path, monkeypatch):
@@ -42,7 +42,7 @@ import numpy as np  # noqa: E402
 import rerun as rr  # noqa: E402
 from rrdtools import seconds, static, temporal  # noqa: E402
 
-from dwmr.recording import ROBOT_RATE_HZ, write_rrd  # noqa: E402
+from dwmr.views.recording import ROBOT_RATE_HZ, write_rrd  # noqa: E402
 
 
 pytestmark = pytest.mark.usefixtures("strict_rerun")  # tests/conftest.py
@@ -57,7 +57,7 @@ def _quats(table):
 
 
 def test_the_3d_robot_is_the_compiled_models_bodies_posed_from_the_trace(tmp_path, synthetic_log):
-    from dwmr.prototype.model import ModelParams, compile_model
+    from dwmr.plants.prototype.model import ModelParams, compile_model
 
     synthetic_log.config["plant"]["model"] = ModelParams(wheel_radius=0.07).as_dict()
     synthetic_log.config["plant"]["faults"] = {"slip_patch": [1.0, 0.5, 0.25, 0.2, 0.1]}
@@ -131,7 +131,7 @@ def test_the_3d_robot_is_the_compiled_models_bodies_posed_from_the_trace(tmp_pat
 @pytest.mark.slow
 def test_a_mujoco_run_records_its_robot_in_3d(tmp_path):
     """Through `execute` on the MuJoCo plant: the recorded chassis frame follows the run's trace."""
-    from dwmr.spec import RunSpec, execute
+    from dwmr.runs.spec import RunSpec, execute
 
     out = tmp_path / "run"
     execute(RunSpec(path="circle", plant="mujoco", path_options={"duration": 3.0}), out, figures=False)
@@ -146,7 +146,7 @@ def test_a_mujoco_run_records_its_robot_in_3d(tmp_path):
 
 # -- figures fit for a paper ---------------------------------------------------------------------
 
-from dwmr.figures import FIGURES, parse_formats, reference_arcs, write_figures  # noqa: E402
+from dwmr.views.figures import FIGURES, parse_formats, reference_arcs, write_figures  # noqa: E402
 
 MAGIC = {"png": b"\x89PNG\r\n\x1a\n", "pdf": b"%PDF-", "svg": b"<?xml"}
 
@@ -199,7 +199,7 @@ def test_the_cli_writes_the_requested_formats(tmp_path):
 def test_the_reference_is_drawn_as_its_exact_arcs(synthetic_log):
     """On the synthetic run's arc of radius 1 m the drawn reference stays on the circle between
     samples (a polygon through the samples would cut inside it by about (0.1 m)^2 / 8 = 1.25 mm)."""
-    from dwmr.evaluation import arc_distance
+    from dwmr.logs.evaluation import arc_distance
 
     s = synthetic_log.signals
     x, y = reference_arcs(synthetic_log, m=20)

@@ -1,0 +1,136 @@
+"""The zero-order-hold loop: the one place where controller, plant and reference meet.
+
+At each sample k: read the plant's measured pose, let the controller act, hold (u1, u2) for T.
+Row k of the log holds the state the controller used at k, its output, and what happened in the
+plant over [kT, (k+1)T) (so the plant also runs the sample after the path's last one, with the
+reference at rest). A failure (a singular state, a plant leaving the floor) ends the run with
+the rows logged so far and the reason, never an exception in the caller's face.
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from dwmr.controllers.base import Action, ControlFailure, Controller
+from dwmr.plants.base import Hold, Plant, PlantFailure
+from dwmr.model.references import Reference
+from dwmr.logs.runlog import Event, GrowingLog, RunLog
+
+POSE = ("x1", "x2", "theta0")
+REFERENCE = ("x1_d", "x2_d", "theta0_d")
+TRUE = ("x1_true", "x2_true", "theta0_true")
+# the generic columns of every run (dwmr.controllers.base's schema); the controller's own go after the pose
+GENERIC_COLUMNS = ("k", "t", *POSE, *REFERENCE, "u1_d", "u2_d", "u1", "u2", "e1", "e2", "e3", *TRUE)
+
+
+def run(
+    controller: Controller,
+    plant: Plant,
+    reference: Reference,
+    init_error: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    config: dict | None = None,
+    observe: Callable[[GrowingLog], None] | None = None,
+) -> RunLog:
+    """Run the closed loop over the reference's samples 0 .. reference.last; return the log.
+
+    The log's config is namespaced: `controller`, `plant` (their describe()), `reference` (path
+    name, T, geometry), `init_error`, plus what the caller passes in `config` (RunSpec: `spec`).
+    `observe(log)` is called after each sample with the log growing (a progress bar, the live
+    Rerun stream): it reads, never writes.
+    """
+    if not np.isclose(plant.T, reference.T, rtol=1e-12, atol=0):
+        raise ValueError(f"plant period T = {plant.T} s differs from the reference's {reference.T} s")
+    error = np.asarray(init_error, dtype=float)
+    if error.shape != (3,) or not np.all(np.isfinite(error)):
+        raise ValueError(f"--init-error must be three finite numbers DX,DY,DTHETA, got {init_error}")
+    columns = controller_columns(controller)
+    declared = set(columns)
+    name = getattr(controller, "name", type(controller).__name__)
+    T = reference.T
+
+    def describe() -> dict:
+        return {**(config or {}),
+                "controller": {"controller": name, **controller.describe(), "columns": list(columns)},
+                "plant": plant.describe(),
+                "reference": {"path": reference.name, "T": T, "samples": reference.last + 1,
+                              "geometry": reference.geometry},
+                "init_error": error.tolist()}
+
+    wall = time.perf_counter()
+    measured, true = plant.reset(reference.poses[0] + error)
+    controller.reset(reference, measured)
+    # a run that fails in its first sample still has every generic and declared column
+    log = GrowingLog(config=describe(), T=T, columns=(*GENERIC_COLUMNS[:5], *columns, *GENERIC_COLUMNS[5:]),
+                     controller_columns=columns, trace_columns=plant.trace_columns, reference=reference)
+    try:
+        for k in range(reference.last + 1):
+            action = controller.act(k, measured)
+            if action.columns.keys() != declared:
+                raise ControlFailure(k, f"controller {name} returned columns {sorted(action.columns)}, "
+                                        f"it declares {sorted(declared)}")
+            row, hold = step(k, action, columns, plant, reference, measured, true)
+            if k == 0 and declared & set(hold.extras):
+                raise ValueError(f"controller {name} declares plant column(s) "
+                                 f"{sorted(declared & set(hold.extras))}")
+            log.rows.append(row)
+            log.traces.append(hold.trace)
+            _note_events(log.events, log.rows, T)
+            measured, true = hold.measured, hold.true
+            if observe is not None:
+                observe(log)
+    except (ControlFailure, PlantFailure) as exc:  # both name the sample: "sample k: why"
+        n = log.samples
+        log.failure = str(exc) if isinstance(exc, ControlFailure) else f"sample {n}: {exc}"
+        log.events.append(Event(k=n, t=n * T, kind="failure", message=log.failure))
+    log.wall_s = time.perf_counter() - wall
+    log.config = describe()  # as the parts describe themselves at the end
+    return log.log()
+
+
+def controller_columns(controller: Controller) -> tuple[str, ...]:
+    """The controller's declared columns, checked: distinct names, none of them a generic one."""
+    columns = getattr(controller, "columns", None)
+    if isinstance(columns, str) or not isinstance(columns, (tuple, list)) or \
+            not all(isinstance(c, str) and c for c in columns):
+        raise ValueError(f"controller {getattr(controller, 'name', controller)!r} must declare `columns`, "
+                         f"a tuple of column names (dwmr.controllers.base), got {columns!r}")
+    clash = sorted(set(columns) & set(GENERIC_COLUMNS))
+    if clash or len(set(columns)) != len(columns):
+        raise ValueError(f"controller {getattr(controller, 'name', controller)!r} declares columns {list(columns)}: "
+                         f"names must be distinct and not generic ({', '.join(clash) or 'repeated'})")
+    return tuple(columns)
+
+
+def step(k: int, action: Action, columns: tuple[str, ...], plant: Plant, reference: Reference,
+         measured: np.ndarray, true: np.ndarray) -> tuple[dict, Hold]:
+    """Sample k of the loop: hold the action's (u1, u2) for T from the poses (measured, true) at
+    kT. Returns the sample's signals.csv row (the state used at k, the action's `columns`, the
+    reference, the errors, what the plant did over [kT, (k+1)T)) and the plant's Hold. `run`
+    calls it for every sample; so does the Gymnasium environment (dwmr.gym), with its agent's
+    action."""
+    hold = plant.hold(action.u1, action.u2)
+    ref = reference.poses[k]
+    row = {"k": k, "t": k * reference.T}
+    row.update(zip(POSE, measured))
+    for col in columns:
+        row[col] = action.columns[col]
+    row.update(zip(REFERENCE, ref))
+    row.update(zip(("u1_d", "u2_d"), reference.inputs[k]))
+    row.update({"u1": action.u1, "u2": action.u2})
+    row.update(zip(("e1", "e2", "e3"), measured - ref))
+    row.update(zip(TRUE, true))
+    row.update(hold.extras)
+    return row, hold
+
+
+def _note_events(events: list[Event], rows: list[dict], T: float) -> None:
+    """Commutations (the paper's `law` column changed at this sample) and saturations."""
+    row = rows[-1]
+    k = row["k"]
+    if "law" in row and len(rows) > 1 and row["law"] != rows[-2]["law"]:
+        why = f" (dist {row['dist']:.4g} rad/s)" if "dist" in row else ""
+        events.append(Event(k, k * T, "commutation", f"{rows[-2]['law']} -> {row['law']}{why}"))
+    if row.get("sat", 0.0) > 0.0:
+        events.append(Event(k, k * T, "saturation", f"motor voltage saturated {100 * row['sat']:.0f} % of the sample"))
