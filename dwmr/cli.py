@@ -15,7 +15,7 @@ from pathlib import Path
 
 from dwmr.validation import Parser, count, number, numbers
 from dwmr.runs.ensemble import DEFAULT_MEMBERS
-from dwmr.runs.options import assign, merge, parse_assignment
+from dwmr.runs.options import assign, merge, option
 from dwmr.runs.registry import CONTROLLERS, PATHS, PLANTS, label
 from dwmr.runs.spec import RunSpec, execute, summary
 
@@ -25,17 +25,6 @@ PASSTHROUGH = {
     "throughput": ("dwmr.tools.throughput", "paper runs per minute, serial and parallel; processes against mujoco.batch"),
     "calibrate": ("dwmr.studies.calibrate", "UMBmark odometry calibration on the MuJoCo prototype: fitted radii and axle"),
 }
-
-
-def option(what: str):
-    """KEY=VALUE (KEY may be GROUP.KEY), the value parsed as a bool, number, list a,b or string."""
-    def parse(text: str):
-        try:
-            return parse_assignment(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected KEY=VALUE ({what}), got {text!r}") from None
-
-    return parse
 
 
 def _listing(registry, help_wanted: bool) -> str:

@@ -1,4 +1,5 @@
-"""Command-line parsing shared by `dwmr` and the study scripts.
+"""Checks of values, one module for every part: the command line's types and the checks of
+options, gains, parameters and fields given as data.
 
 Bad input ends with one line naming the option and what is allowed, and exit status 2: the
 parser prints no usage block, and the types below reject what argparse and Python would accept
@@ -6,12 +7,21 @@ silently. A number is plain decimal or scientific notation (`0.5`, `-5e-2`, `3`)
 not `0_5` (Python's digit separator), `nan`, `inf`, `0x10` or an empty string. A value that is
 a number or a comma list of numbers is a value even when it starts with `-` (`--init-error
 -0.05,0,0`), never taken for an option.
+
+A part's options given as data (a config file, the command line, a Python dict) are checked by
+`finite_number`, `check_positive` and their kin here, each error a ValueError naming the value;
+`plain` and `build` turn such data into plain JSON-like values and typed parameter dataclasses.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import re
+from numbers import Integral, Real
+from typing import Any
+
+import numpy as np
 
 _UNSIGNED = r"(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?"
 NUMBER = re.compile(rf"[+-]?{_UNSIGNED}")
@@ -118,3 +128,141 @@ def count(minimum: int, what: str, maximum: int | None = None, divides: int | No
         return value
 
     return parse
+
+
+# ---------------------------------------------------------------- values given as data
+
+def plain(value: Any, where: str) -> Any:
+    """`value` as plain JSON-like data (numpy scalars and arrays to Python, tuples to lists);
+    ValueError naming `where` for anything else (a set, an object, a non-string key)."""
+    if value is None or isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, np.generic):
+        return plain(value.item(), where)
+    if isinstance(value, Integral):
+        return int(value)
+    if isinstance(value, Real):
+        return float(value)
+    if isinstance(value, dict):
+        bad = [k for k in value if not isinstance(k, str)]
+        if bad:
+            raise ValueError(f"{where}: option names must be strings, got {bad[0]!r}")
+        return {k: plain(v, f"{where}.{k}") for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return plain(value.tolist(), where)
+    if isinstance(value, (list, tuple)):
+        return [plain(v, where) for v in value]
+    raise ValueError(f"{where} must be a number, a string, a bool, a list or a table of those, "
+                     f"got {type(value).__name__} {value!r}")
+
+
+def build(cls: type, values: Any, where: str) -> Any:
+    """An instance of the dataclass `cls` from a dict of its fields (nested dataclasses from
+    nested dicts, lists to tuples where the field's default is a tuple). An unknown field is a
+    ValueError naming it and listing the known ones; an instance of `cls` is returned as is."""
+    if isinstance(values, cls):
+        return values
+    if values is None:
+        return cls()
+    if not isinstance(values, dict):
+        raise ValueError(f"{where} must be a table of {cls.__name__} fields, got {type(values).__name__} {values!r}")
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    unknown = [k for k in values if k not in fields]
+    if unknown:
+        raise ValueError(f"{where} has no field {unknown[0]!r} (its fields: {', '.join(fields)})")
+    kwargs = {}
+    for name, value in values.items():
+        default = _default(fields[name])
+        if dataclasses.is_dataclass(default):
+            if isinstance(value, dict):
+                # the dict overrides fields of the default instance (InnerLoopParams' identified motor
+                # is not MotorParams())
+                base = {f.name: getattr(default, f.name) for f in dataclasses.fields(default) if f.init}
+                unknown = [k for k in value if k not in base]
+                if unknown:
+                    raise ValueError(f"{where}.{name} has no field {unknown[0]!r} (its fields: {', '.join(base)})")
+                value = {**base, **value}
+            value = build(type(default), value, f"{where}.{name}")
+        elif isinstance(default, tuple) and isinstance(value, list):
+            value = tuple(value)
+        elif value is None and "None" in str(fields[name].type):
+            pass  # an optional field (MotorParams.static: None is "no breakaway term")
+        elif isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise ValueError(f"{where}.{name} must be true or false, got {value!r}")
+        elif isinstance(default, (int, float)) and (isinstance(value, bool) or not isinstance(value, Real)):
+            # a bool is not a number here, nor a string: the dataclass' range check would take True for 1
+            raise ValueError(f"{where}.{name} must be a number, got {value!r}")
+        elif isinstance(default, float):
+            value = float(value)  # an int or a numpy scalar
+        elif isinstance(default, int) and isinstance(value, Integral):
+            value = int(value)
+        kwargs[name] = value
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: {exc}") from None
+
+
+def _default(f: dataclasses.Field) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return None
+
+
+def finite_number(name: str, value: Any, condition: str = "") -> float:
+    """A real number (Python or numpy scalar; not a bool, not an array), finite, as a float;
+    else ValueError naming `name` and what `condition` allows."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value):
+        if isinstance(value, np.ndarray):
+            raise ValueError(f"{name} must be a finite number{condition} (a scalar, not a numpy array), "
+                             f"got {value.tolist()!r}")
+        raise ValueError(f"{name} must be a finite number{condition}, got {value!r}")
+    return float(value)
+
+
+def check_positive(name: str, value: float, unit: str) -> float:
+    """A gain that must be a finite number > 0."""
+    v = finite_number(name, value, f" > 0 {unit}")
+    if not v > 0:
+        raise ValueError(f"{name} must be a finite number > 0 {unit}, got {value!r}")
+    return v
+
+
+def positive_value(name: str, value: float, unit: str) -> None:
+    """A physical parameter that must be a finite value > 0 (ValueError naming it)."""
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a finite value > 0 {unit}, got {value}")
+
+
+def non_negative_value(name: str, value: float, unit: str) -> None:
+    """A physical parameter that must be a finite value >= 0 (ValueError naming it)."""
+    if not (math.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be a finite value >= 0 {unit}, got {value}")
+
+
+def real_number(name: str, v: Any) -> float:
+    """A finite real number (numpy scalars too); ValueError naming the field otherwise."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, Real) or not math.isfinite(v):
+        raise ValueError(f"{name} must be a finite number, got {v!r}")
+    return float(v)
+
+
+def in_range(name: str, v: Any, lo: float, hi: float, unit: str, lo_open: bool = False) -> None:
+    """A real number in [lo, hi] ((lo, hi] with lo_open); ValueError naming the field otherwise."""
+    x = real_number(name, v)
+    ok = (lo < x if lo_open else lo <= x) and x <= hi
+    if not ok:
+        rng = f"({lo}, {hi}]" if lo_open else f"[{lo}, {hi}]"
+        raise ValueError(f"{name} must be in {rng} {unit}, got {v!r}".rstrip())
+
+
+def positive_options(path: str, opts: dict, *names: str) -> None:
+    """The named options of a path must be > 0 (ValueError naming the first that is not)."""
+    for n in names:
+        if not opts[n] > 0:
+            raise ValueError(f"path option {n} of {path!r} must be > 0, got {opts[n]}")

@@ -5,7 +5,8 @@ import sys
 
 import pytest
 
-from dwmr.runs.options import assign, build, merge, parse_assignment, parse_value
+from dwmr.runs.options import assign, merge, parse_assignment, parse_value
+from dwmr.validation import build
 from dwmr.runs.registry import CONTROLLERS, PATHS, PLANTS, Registry, absolute
 from dwmr.runs.spec import RunSpec, simulate
 

@@ -16,20 +16,11 @@ import math
 import numpy as np
 
 from dwmr.controllers.base import ControlFailure
-from dwmr.runs.options import finite_number
 from dwmr.model.references import Reference
 
 T_PAPER = 0.5  # s, Section 5.2
 PAPER_E2 = (0.95, 0.94, 0.1)
 RATES = tuple(-math.log(p) / T_PAPER for p in PAPER_E2[:2])  # rad/s: (0.10259, 0.12375)
-
-
-def check_positive(name: str, value: float, unit: str) -> float:
-    """A gain that must be a finite number > 0."""
-    v = finite_number(name, value, f" > 0 {unit}")
-    if not v > 0:
-        raise ValueError(f"{name} must be a finite number > 0 {unit}, got {value!r}")
-    return v
 
 
 FEEDFORWARDS = ("instantaneous", "held")

@@ -28,7 +28,8 @@ import math
 
 import numpy as np
 
-from dwmr.controllers._common import check_k, check_output, check_positive, check_reference, read_pose
+from dwmr.controllers._common import check_k, check_output, check_reference, read_pose
+from dwmr.validation import check_positive
 from dwmr.controllers._path import PathTracker, Projection
 from dwmr.controllers.base import Action
 from dwmr.model.kinematics import check_period

@@ -39,8 +39,9 @@ import math
 
 import numpy as np
 
-from dwmr.controllers._common import RATES, T_PAPER, check_feedforward, check_k, check_output, check_positive, \
+from dwmr.controllers._common import RATES, T_PAPER, check_feedforward, check_k, check_output, \
     check_reference, feedforward_rates, read_pose
+from dwmr.validation import check_positive
 from dwmr.controllers.base import Action
 from dwmr.model.kinematics import check_period
 from dwmr.model.references import Reference

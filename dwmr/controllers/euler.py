@@ -50,8 +50,9 @@ import math
 
 import numpy as np
 
-from dwmr.controllers._common import RATES, T_PAPER, check_k, check_output, check_positive, check_reference, \
+from dwmr.controllers._common import RATES, T_PAPER, check_k, check_output, check_reference, \
     nearest_branch, read_pose
+from dwmr.validation import check_positive
 from dwmr.controllers.base import Action
 from dwmr.model.kinematics import check_period
 from dwmr.model.references import Reference

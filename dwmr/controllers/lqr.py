@@ -35,7 +35,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
-from dwmr.controllers._common import check_positive
+from dwmr.validation import check_positive
 from dwmr.controllers._follower import K_S, PathFollower, along_track_gain
 from dwmr.model.geometry import NOMINAL
 

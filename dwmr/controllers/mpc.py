@@ -46,8 +46,9 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve, solve_triangular
 from scipy.optimize import lsq_linear
 
-from dwmr.controllers._common import check_k, check_output, check_positive, check_reference, nearest_branch, \
+from dwmr.controllers._common import check_k, check_output, check_reference, nearest_branch, \
     read_pose
+from dwmr.validation import check_positive
 from dwmr.controllers.base import Action
 from dwmr.model.kinematics import check_period, psi
 from dwmr.model.references import Reference

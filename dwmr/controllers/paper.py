@@ -15,7 +15,7 @@ import numpy as np
 from dwmr.controllers.base import Action, ControlFailure
 from dwmr.model.gains import PAPER_POLES, PRINTED_GAINS, Gains, Poles
 from dwmr.model.kinematics import check_period, psi
-from dwmr.runs.options import finite_number
+from dwmr.validation import finite_number
 from dwmr.model.references import Reference
 
 MODES = ("commuted", "w", "w_tilde")

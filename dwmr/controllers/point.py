@@ -40,7 +40,8 @@ import math
 
 import numpy as np
 
-from dwmr.controllers._common import check_k, check_positive, check_reference, read_pose
+from dwmr.controllers._common import check_k, check_reference, read_pose
+from dwmr.validation import check_positive
 from dwmr.controllers.base import Action, ControlFailure
 from dwmr.model.kinematics import check_period, psi
 from dwmr.model.references import Reference

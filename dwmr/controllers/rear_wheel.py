@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 
-from dwmr.controllers._common import check_positive
+from dwmr.validation import check_positive
 from dwmr.controllers._follower import K_S, PathFollower, along_track_gain
 from dwmr.controllers.base import ControlFailure
 from dwmr.model.geometry import NOMINAL

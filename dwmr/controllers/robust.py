@@ -75,7 +75,8 @@ import math
 
 import numpy as np
 
-from dwmr.controllers._common import check_k, check_positive, check_reference, read_pose
+from dwmr.controllers._common import check_k, check_reference, read_pose
+from dwmr.validation import check_positive
 from dwmr.controllers.base import Action, ControlFailure
 from dwmr.model.gains import PAPER_POLES, Poles
 from dwmr.model.kinematics import check_period, psi

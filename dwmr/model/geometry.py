@@ -201,7 +201,7 @@ class Body:
 
 
 def _model_params(config: dict):
-    from dwmr.runs.options import build
+    from dwmr.validation import build
     from dwmr.plants.prototype.model import ModelParams
 
     model = (config.get("plant") or {}).get("model")
@@ -214,7 +214,7 @@ def _model_params(config: dict):
 
 
 def _scene_faults(config: dict):
-    from dwmr.runs.options import build
+    from dwmr.validation import build
     from dwmr.plants.prototype.faults import Faults
 
     faults = (config.get("plant") or {}).get("faults")

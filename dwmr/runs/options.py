@@ -7,12 +7,8 @@ dataclass's own checks, or a controller's constructor.
 """
 from __future__ import annotations
 
-import dataclasses
-import math
-import numbers
+import argparse
 from typing import Any
-
-import numpy as np
 
 from dwmr.validation import parse_integer, parse_number
 
@@ -65,94 +61,12 @@ def merge(base: dict, override: dict) -> dict:
     return out
 
 
-def plain(value: Any, where: str) -> Any:
-    """`value` as plain JSON-like data (numpy scalars and arrays to Python, tuples to lists);
-    ValueError naming `where` for anything else (a set, an object, a non-string key)."""
-    if value is None or isinstance(value, (bool, str)):
-        return value
-    if isinstance(value, np.generic):
-        return plain(value.item(), where)
-    if isinstance(value, numbers.Integral):
-        return int(value)
-    if isinstance(value, numbers.Real):
-        return float(value)
-    if isinstance(value, dict):
-        bad = [k for k in value if not isinstance(k, str)]
-        if bad:
-            raise ValueError(f"{where}: option names must be strings, got {bad[0]!r}")
-        return {k: plain(v, f"{where}.{k}") for k, v in value.items()}
-    if isinstance(value, np.ndarray):
-        return plain(value.tolist(), where)
-    if isinstance(value, (list, tuple)):
-        return [plain(v, where) for v in value]
-    raise ValueError(f"{where} must be a number, a string, a bool, a list or a table of those, "
-                     f"got {type(value).__name__} {value!r}")
+def option(what: str):
+    """KEY=VALUE (KEY may be GROUP.KEY), the value parsed as a bool, number, list a,b or string."""
+    def parse(text: str):
+        try:
+            return parse_assignment(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected KEY=VALUE ({what}), got {text!r}") from None
 
-
-def build(cls: type, values: Any, where: str) -> Any:
-    """An instance of the dataclass `cls` from a dict of its fields (nested dataclasses from
-    nested dicts, lists to tuples where the field's default is a tuple). An unknown field is a
-    ValueError naming it and listing the known ones; an instance of `cls` is returned as is."""
-    if isinstance(values, cls):
-        return values
-    if values is None:
-        return cls()
-    if not isinstance(values, dict):
-        raise ValueError(f"{where} must be a table of {cls.__name__} fields, got {type(values).__name__} {values!r}")
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
-    unknown = [k for k in values if k not in fields]
-    if unknown:
-        raise ValueError(f"{where} has no field {unknown[0]!r} (its fields: {', '.join(fields)})")
-    kwargs = {}
-    for name, value in values.items():
-        default = _default(fields[name])
-        if dataclasses.is_dataclass(default):
-            if isinstance(value, dict):
-                # the dict overrides fields of the default instance (InnerLoopParams' identified motor
-                # is not MotorParams())
-                base = {f.name: getattr(default, f.name) for f in dataclasses.fields(default) if f.init}
-                unknown = [k for k in value if k not in base]
-                if unknown:
-                    raise ValueError(f"{where}.{name} has no field {unknown[0]!r} (its fields: {', '.join(base)})")
-                value = {**base, **value}
-            value = build(type(default), value, f"{where}.{name}")
-        elif isinstance(default, tuple) and isinstance(value, list):
-            value = tuple(value)
-        elif value is None and "None" in str(fields[name].type):
-            pass  # an optional field (MotorParams.static: None is "no breakaway term")
-        elif isinstance(default, bool):
-            if not isinstance(value, bool):
-                raise ValueError(f"{where}.{name} must be true or false, got {value!r}")
-        elif isinstance(default, (int, float)) and (isinstance(value, bool) or not isinstance(value, numbers.Real)):
-            # a bool is not a number here, nor a string: the dataclass' range check would take True for 1
-            raise ValueError(f"{where}.{name} must be a number, got {value!r}")
-        elif isinstance(default, float):
-            value = float(value)  # an int or a numpy scalar
-        elif isinstance(default, int) and isinstance(value, numbers.Integral):
-            value = int(value)
-        kwargs[name] = value
-    try:
-        return cls(**kwargs)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{where}: {exc}") from None
-
-
-def _default(f: dataclasses.Field) -> Any:
-    if f.default is not dataclasses.MISSING:
-        return f.default
-    if f.default_factory is not dataclasses.MISSING:
-        return f.default_factory()
-    return None
-
-
-def finite_number(name: str, value: Any, condition: str = "") -> float:
-    """A real number (Python or numpy scalar; not a bool, not an array), finite, as a float;
-    else ValueError naming `name` and what `condition` allows."""
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        if isinstance(value, np.ndarray):
-            raise ValueError(f"{name} must be a finite number{condition} (a scalar, not a numpy array), "
-                             f"got {value.tolist()!r}")
-        raise ValueError(f"{name} must be a finite number{condition}, got {value!r}")
-    return float(value)
+    return parse

@@ -19,7 +19,7 @@ from dwmr.model.gains import Poles
 from dwmr.runs.loop import run
 from dwmr.logs.metrics import compute_metrics
 from dwmr.runs import rundir
-from dwmr.runs.options import finite_number, plain
+from dwmr.validation import finite_number, plain
 from dwmr.model.paths.files import is_path_file
 from dwmr.runs.registry import CONTROLLERS, PATHS, PLANTS, absolute, source_file
 from dwmr.logs.runlog import GrowingLog, RunLog

@@ -27,6 +27,7 @@ import numpy as np
 
 from dwmr.validation import Parser, count, number_in
 from dwmr.model.calibration import Manoeuvre, OdometryParams, fit, write_calibration
+from dwmr.runs.options import option
 
 SQUARES = ("umbmark_ccw", "umbmark_cw")
 LINE = "line"
@@ -173,8 +174,6 @@ def markdown(rep: dict) -> str:
 
 def parser() -> argparse.ArgumentParser:
     p = Parser(prog="dwmr calibrate", description=__doc__.splitlines()[0])
-    from dwmr.cli import option
-
     p.add_argument("--fault", type=option("a field of dwmr.plants.prototype.faults.Faults"), action="append",
                    default=[], metavar="NAME=VALUE", help="a fault of the simulated robot, repeatable (as dwmr run's)")
     p.add_argument("--out", type=Path, default=Path("runs/calibration"), help="output folder (runs/calibration)")

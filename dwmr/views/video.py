@@ -156,7 +156,7 @@ class SceneRenderer:
     def __init__(self, log, options: VideoOptions):
         import mujoco
 
-        from dwmr.runs.options import build
+        from dwmr.validation import build
         from dwmr.plants.prototype.faults import Faults
         from dwmr.plants.prototype.model import ModelParams
         from dwmr.plants.prototype.physics import RobotPhysics

@@ -22,6 +22,7 @@ from dwmr.model.paths.curve import Curve, smooth_turns, spline
 from dwmr.model.paths.profile import Limits, fastest
 from dwmr.model.paths.sampled import on_curve
 from dwmr.model.references import Reference
+from dwmr.validation import positive_options
 
 NULLABLE = ("d_max", "wheel_max", "j_max", "duration", "closed")  # `none`: no such limit (or: decide)
 
@@ -60,12 +61,6 @@ def resolve(path: str, options: dict, accepted: dict) -> dict:
     return {**accepted, **{k: _value(k, v, accepted[k]) for k, v in options.items()}}
 
 
-def _positive(path: str, opts: dict, *names: str) -> None:
-    for n in names:
-        if not opts[n] > 0:
-            raise ValueError(f"path option {n} of {path!r} must be > 0, got {opts[n]}")
-
-
 def curve_reference(name: str, T: float, curve: Curve, opts: dict, geometry: dict,
                     caps: tuple[np.ndarray, np.ndarray] | None = None) -> Reference:
     """A curve under the fastest profile within the options' limits (stretched to `duration`),
@@ -99,7 +94,7 @@ def _track(name: str, build: Callable[[dict], Curve], options: dict, closed: boo
 
     def factory(T: float, **given) -> Reference:
         opts = resolve(name, given, accepted)
-        _positive(name, opts, *options)
+        positive_options(name, opts, *options)
         geometry = {"track": name, **{k: opts[k] for k in options}}
         return curve_reference(name, T, build(opts), opts, geometry)
 

@@ -52,7 +52,6 @@ seed: int >= 0, for every random fault (one numpy Generator stream per fault, re
 """
 from __future__ import annotations
 
-import math
 import numbers
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
@@ -61,6 +60,7 @@ import numpy as np
 
 from dwmr.plants.prototype.inner_loop import InnerLoopParams
 from dwmr.plants.prototype.model import ModelParams
+from dwmr.validation import in_range
 
 NOMINAL_BATTERY_V = 12.0
 SLIP_PATCH_BUMP = 0.0005  # m: top of the slip patch above the floor (the bump a wheel climbs)
@@ -69,21 +69,6 @@ SLIP_PATCH_PRIORITY = 2  # above the wheels (0) and castors (1)
 SLIP_PATCH_BIT = 2  # contype bit only the wheels' conaffinity shares
 # the friction of the model before stiction: Coulomb-only joints, exact compensation
 IDEALISED_FRICTION = {"stiction_ratio": 1.0, "compensation_ratio": 1.0}
-
-
-def _number(name: str, v: Any) -> float:
-    """A finite real number (numpy scalars too); ValueError naming the field otherwise."""
-    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real) or not math.isfinite(v):
-        raise ValueError(f"{name} must be a finite number, got {v!r}")
-    return float(v)
-
-
-def _in(name: str, v: Any, lo: float, hi: float, unit: str, lo_open: bool = False) -> None:
-    x = _number(name, v)
-    ok = (lo < x if lo_open else lo <= x) and x <= hi
-    if not ok:
-        rng = f"({lo}, {hi}]" if lo_open else f"[{lo}, {hi}]"
-        raise ValueError(f"{name} must be in {rng} {unit}, got {v!r}".rstrip())
 
 
 @dataclass(frozen=True)
@@ -110,40 +95,40 @@ class Faults:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        _in("encoder_noise_counts", self.encoder_noise_counts, 0.0, 50.0, "counts")
-        _in("missed_count_prob", self.missed_count_prob, 0.0, 0.5, "(probability)")
+        in_range("encoder_noise_counts", self.encoder_noise_counts, 0.0, 50.0, "counts")
+        in_range("missed_count_prob", self.missed_count_prob, 0.0, 0.5, "(probability)")
         for name in ("radius_right_scale", "radius_left_scale", "axle_scale"):
-            _in(name, getattr(self, name), 0.9, 1.1, "(simulated / nominal)")
+            in_range(name, getattr(self, name), 0.9, 1.1, "(simulated / nominal)")
         if self.floor_friction is not None:
-            _in("floor_friction", self.floor_friction, 0.0, 2.0, "(coefficient) or None", lo_open=True)
+            in_range("floor_friction", self.floor_friction, 0.0, 2.0, "(coefficient) or None", lo_open=True)
         if self.slip_patch is not None:
             sp = self.slip_patch
             if isinstance(sp, (str, bytes)) or not hasattr(sp, "__len__") or len(sp) != 5:
                 raise ValueError("slip_patch must be None or (x, y, half_size_x, half_size_y, "
                                  f"friction), got {sp!r}")
             for i, part in enumerate(("x", "y")):
-                _in(f"slip_patch {part}", sp[i], -1e4, 1e4, "m")
+                in_range(f"slip_patch {part}", sp[i], -1e4, 1e4, "m")
             for i, part in ((2, "half_size_x"), (3, "half_size_y")):
-                _in(f"slip_patch {part}", sp[i], 0.0, 100.0, "m", lo_open=True)
-            _in("slip_patch friction", sp[4], 0.0, 2.0, "(coefficient)", lo_open=True)
+                in_range(f"slip_patch {part}", sp[i], 0.0, 100.0, "m", lo_open=True)
+            in_range("slip_patch friction", sp[4], 0.0, 2.0, "(coefficient)", lo_open=True)
             object.__setattr__(self, "slip_patch", tuple(float(v) for v in sp))
-        _in("castor_friction", self.castor_friction, 0.0, 2.0, "(coefficient)")
+        in_range("castor_friction", self.castor_friction, 0.0, 2.0, "(coefficient)")
         if self.stiction_ratio is not None:
-            _in("stiction_ratio", self.stiction_ratio, 1.0, 5.0, "(breakaway / Coulomb) or None")
+            in_range("stiction_ratio", self.stiction_ratio, 1.0, 5.0, "(breakaway / Coulomb) or None")
         if self.compensation_ratio is not None:
-            _in("compensation_ratio", self.compensation_ratio, 0.0, 2.0, "(identified / true) or None")
-        _in("gearbox_spread", self.gearbox_spread, 0.0, 0.9, "(right x (1 + s), left x (1 - s))")
-        _in("payload_mass", self.payload_mass, 0.0, 20.0, "kg")
+            in_range("compensation_ratio", self.compensation_ratio, 0.0, 2.0, "(identified / true) or None")
+        in_range("gearbox_spread", self.gearbox_spread, 0.0, 0.9, "(right x (1 + s), left x (1 - s))")
+        in_range("payload_mass", self.payload_mass, 0.0, 20.0, "kg")
         pp = self.payload_pos
         if isinstance(pp, (str, bytes)) or not hasattr(pp, "__len__") or len(pp) != 3:
             raise ValueError(f"payload_pos must be 3 coordinates in m, got {pp!r}")
         for c in pp:
-            _in("payload_pos", c, -0.5, 0.5, "m (each coordinate, chassis frame)")
+            in_range("payload_pos", c, -0.5, 0.5, "m (each coordinate, chassis frame)")
         object.__setattr__(self, "payload_pos", tuple(float(v) for v in pp))
-        _in("delay_s", self.delay_s, 0.0, 1.0, "s (a multiple of the timestep, <= T)")
-        _in("battery_start_v", self.battery_start_v, 6.0, 14.0, "V")
-        _in("battery_end_v", self.battery_end_v, 6.0, 14.0, "V")
-        _in("battery_sag_s", self.battery_sag_s, 0.0, 1e6, "s", lo_open=True)
+        in_range("delay_s", self.delay_s, 0.0, 1.0, "s (a multiple of the timestep, <= T)")
+        in_range("battery_start_v", self.battery_start_v, 6.0, 14.0, "V")
+        in_range("battery_end_v", self.battery_end_v, 6.0, 14.0, "V")
+        in_range("battery_sag_s", self.battery_sag_s, 0.0, 1e6, "s", lo_open=True)
         if isinstance(self.seed, (bool, np.bool_)) or not isinstance(self.seed, numbers.Integral) or self.seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
         object.__setattr__(self, "seed", int(self.seed))  # np.int64(3) is 3

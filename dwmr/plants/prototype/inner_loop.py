@@ -33,8 +33,9 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from dwmr.model.kinematics import wheel_speeds
-from dwmr.plants.prototype.motor import MotorParams, _non_negative, _positive, feedforward_voltage, identified
+from dwmr.plants.prototype.motor import MotorParams, feedforward_voltage, identified
 from dwmr.model.geometry import NOMINAL
+from dwmr.validation import non_negative_value, positive_value
 
 TWO_PI = 2.0 * math.pi
 
@@ -68,22 +69,22 @@ class InnerLoopParams:
     calibrated_separation: float | None = None
 
     def __post_init__(self) -> None:
-        _non_negative("kp", self.kp, "V s/rad")
-        _non_negative("ki", self.ki, "V/rad")
-        _non_negative("kd", self.kd, "V s^2/rad")
+        non_negative_value("kp", self.kp, "V s/rad")
+        non_negative_value("ki", self.ki, "V/rad")
+        non_negative_value("kd", self.kd, "V s^2/rad")
         if not self.integral_band > 0:
             raise ValueError(f"integral_band must be > 0 rad/s (inf: always integrate), got {self.integral_band}")
         if not (isinstance(self.speed_window, int) and 1 <= self.speed_window <= 1000):
             raise ValueError(f"speed_window must be an integer in [1, 1000] ticks, got {self.speed_window}")
         if not (isinstance(self.counts_per_rev, int) and self.counts_per_rev >= 1):
             raise ValueError(f"counts_per_rev must be an integer >= 1, got {self.counts_per_rev}")
-        _positive("controller wheel_radius", self.wheel_radius, "m")
-        _positive("controller half_axle", self.half_axle, "m")
+        positive_value("controller wheel_radius", self.wheel_radius, "m")
+        positive_value("controller half_axle", self.half_axle, "m")
         if not isinstance(self.motor, MotorParams):
             raise ValueError(f"motor must be a MotorParams, got {type(self.motor).__name__}")
         for name in ("calibrated_radius_right", "calibrated_radius_left", "calibrated_separation"):
             if getattr(self, name) is not None:
-                _positive(name, getattr(self, name), "m")
+                positive_value(name, getattr(self, name), "m")
 
     @property
     def geometry(self) -> tuple[float, float, float]:

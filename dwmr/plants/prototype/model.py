@@ -16,8 +16,9 @@ import mujoco  # dm_control and mujoco pick an OpenGL backend on import: dwmr/__
 from dm_control import mjcf
 
 from dwmr.plants.prototype.friction import FRICTION_SOLIMP, MUJOCO_DEFAULT_SOLIMP
-from dwmr.plants.prototype.motor import MotorParams, _non_negative, _positive, scaled_friction
+from dwmr.plants.prototype.motor import MotorParams, scaled_friction
 from dwmr.model.geometry import NOMINAL, ROBOT_XML
+from dwmr.validation import non_negative_value, positive_value
 
 MODELS_DIR = ROBOT_XML.parent
 SCENE_XML = MODELS_DIR / "scene.xml"
@@ -64,28 +65,28 @@ class ModelParams:
     timestep: float = 0.001
 
     def __post_init__(self) -> None:
-        _positive("wheel_radius", self.wheel_radius, "m")
+        positive_value("wheel_radius", self.wheel_radius, "m")
         if not self.wheel_radius <= 0.5:
             raise ValueError(f"wheel_radius must be in (0, 0.5] m, got {self.wheel_radius}")
         for name in ("wheel_radius_right", "wheel_radius_left"):
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and 0 < v <= 0.5):
                 raise ValueError(f"{name} must be None or in (0, 0.5] m, got {v}")
-        _positive("wheel_separation", self.wheel_separation, "m")
+        positive_value("wheel_separation", self.wheel_separation, "m")
         if not self.wheel_separation <= 2.0:
             raise ValueError(f"wheel_separation must be in (0, 2] m, got {self.wheel_separation}")
-        _positive("chassis_mass", self.chassis_mass, "kg")
-        _non_negative("payload_mass", self.payload_mass, "kg")
+        positive_value("chassis_mass", self.chassis_mass, "kg")
+        non_negative_value("payload_mass", self.payload_mass, "kg")
         if len(self.payload_pos) != 3 or not all(math.isfinite(c) for c in self.payload_pos):
             raise ValueError(f"payload_pos must be 3 finite coordinates in m, got {self.payload_pos}")
-        _positive("floor_friction", self.floor_friction, "(coefficient)")
+        positive_value("floor_friction", self.floor_friction, "(coefficient)")
         if not isinstance(self.motor, MotorParams):
             raise ValueError(f"motor must be a MotorParams, got {type(self.motor).__name__}")
         for name in ("friction_scale_right", "friction_scale_left"):
             v = getattr(self, name)
             if isinstance(v, bool) or not (isinstance(v, numbers.Real) and 0 <= v <= 5):
                 raise ValueError(f"{name} must be in [0, 5] (a multiple of motor's friction), got {v!r}")
-        _positive("timestep", self.timestep, "s")
+        positive_value("timestep", self.timestep, "s")
         if not self.timestep <= 0.01:
             raise ValueError(f"timestep must be in (0, 0.01] s, got {self.timestep}")
 

@@ -29,20 +29,12 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, replace
 
+from dwmr.validation import non_negative_value, positive_value
+
 # identified / true friction of the default compensation block (models/README.md: why 0.8)
 IDENTIFIED_RATIO = 0.8
 # beyond this many Stribeck speeds exp(-x^2) < 2.4e-16: the friction is tau_c to round-off
 STRIBECK_CUTOFF = 6.0
-
-
-def _positive(name: str, value: float, unit: str) -> None:
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite value > 0 {unit}, got {value}")
-
-
-def _non_negative(name: str, value: float, unit: str) -> None:
-    if not (math.isfinite(value) and value >= 0):
-        raise ValueError(f"{name} must be a finite value >= 0 {unit}, got {value}")
 
 
 @dataclass(frozen=True)
@@ -61,19 +53,19 @@ class MotorParams:
     v_max: float = 12.0  # battery voltage = voltage saturation, V
 
     def __post_init__(self) -> None:
-        _positive("motor gear", self.gear, "(ratio)")
-        _positive("motor kt", self.kt, "N m/A")
-        _positive("motor ke", self.ke, "V s/rad")
-        _positive("motor resistance", self.resistance, "ohm")
-        _non_negative("motor rotor_inertia", self.rotor_inertia, "kg m^2")
-        _non_negative("motor coulomb", self.coulomb, "N m")
-        _non_negative("motor viscous", self.viscous, "N m s/rad")
-        _positive("motor v_max", self.v_max, "V")
+        positive_value("motor gear", self.gear, "(ratio)")
+        positive_value("motor kt", self.kt, "N m/A")
+        positive_value("motor ke", self.ke, "V s/rad")
+        positive_value("motor resistance", self.resistance, "ohm")
+        non_negative_value("motor rotor_inertia", self.rotor_inertia, "kg m^2")
+        non_negative_value("motor coulomb", self.coulomb, "N m")
+        non_negative_value("motor viscous", self.viscous, "N m s/rad")
+        positive_value("motor v_max", self.v_max, "V")
         if self.static is not None and not (
                 isinstance(self.static, (int, float)) and math.isfinite(self.static) and self.static >= self.coulomb):
             raise ValueError(f"motor static must be None (no breakaway above Coulomb) or a finite value "
                              f">= coulomb ({self.coulomb}) N m, got {self.static}")
-        _positive("motor stribeck_speed", self.stribeck_speed, "rad/s")
+        positive_value("motor stribeck_speed", self.stribeck_speed, "rad/s")
 
     @property
     def breakaway(self) -> float:

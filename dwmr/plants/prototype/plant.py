@@ -25,7 +25,7 @@ from dataclasses import replace
 import numpy as np
 
 from dwmr.model.kinematics import body_velocities, check_period
-from dwmr.runs.options import build
+from dwmr.validation import build
 from dwmr.plants.base import Hold
 from dwmr.plants.prototype.faults import Faults
 from dwmr.plants.prototype.friction import StribeckFriction
