@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from dwmr.validation import Parser, count, subset_of
-from dwmr.model.references import make_reference
+from dwmr.runs.registry import make_reference
 from dwmr.views.figures import figure_formats
 from dwmr.runs.spec import RunSpec
 from dwmr.runs.ensemble import LEGEND, Spread

@@ -23,7 +23,8 @@ from dwmr.controllers.base import ControlFailure
 from dwmr.model.kinematics import step_euler, step_exact
 from dwmr.runs.loop import run
 from dwmr.plants.base import KinematicPlant
-from dwmr.model.references import PREVIEW, Reference, make_reference
+from dwmr.model.references import PREVIEW, Reference
+from dwmr.runs.registry import make_reference
 from dwmr.runs.registry import CONTROLLERS, PATHS
 
 BASELINE_NAMES = ["euler", "dfl", "kanayama"]

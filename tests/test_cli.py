@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dwmr.model.references import make_reference
+from dwmr.runs.registry import make_reference
 
 SIGNAL_COLUMNS = ["k", "t", "x1", "x2", "theta0", "xi1", "xi2", "x1_d", "x2_d", "theta0_d", "w1", "w2", "law",
                   "e1", "e2", "e3", "x1_true", "x2_true", "theta0_true"]

@@ -15,7 +15,7 @@ import pytest
 from dwmr.controllers.base import ControlFailure
 from dwmr.runs.loop import GENERIC_COLUMNS
 from dwmr.logs.metrics import compute_metrics
-from dwmr.model.references import make_reference
+from dwmr.runs.registry import make_reference
 from dwmr.runs.registry import CONTROLLERS, PLANTS
 from dwmr.runs.spec import RunSpec, simulate
 

@@ -160,7 +160,7 @@ def test_fig5_snapshot_labels_overlap_nothing(synthetic_log):
     r, _, _, _ = _layout(fig)
     ax = fig.axes[0]
     labels = [t for t in ax.texts if t.get_text().endswith(" s")]
-    snaps = figures.geo.snapshot_poses(synthetic_log)
+    snaps = figures.drawing.snapshot_poses(synthetic_log)
     assert [t.get_text() for t in labels] == [f"{t:g} s" for t in snaps[:, 0]]
     robot = figures.geo.of_run(synthetic_log.config)
     outlines = [np.vstack(robot.outline_at(x, y, th)) for _, x, y, th in snaps]

@@ -339,7 +339,7 @@ def paper_run(plant: MujocoPlant):
     from dwmr.model.gains import PAPER_POLES
     from dwmr.controllers.paper import CommutedController
     from dwmr.runs.loop import run
-    from dwmr.model.references import make_reference
+    from dwmr.runs.registry import make_reference
 
     return run(CommutedController(0.5, poles=PAPER_POLES, eps=0.05), plant, make_reference("paper", 0.5))
 

@@ -10,7 +10,8 @@ from dwmr.controllers.point import ExactPoint
 from dwmr.controllers.robust import COMBINES, ORIGINS, POLE_MAPS, ExactRobust, robust_poles
 from dwmr.runs.loop import run
 from dwmr.plants.base import KinematicPlant
-from dwmr.model.references import Reference, make_reference
+from dwmr.model.references import Reference
+from dwmr.runs.registry import make_reference
 from dwmr.runs.registry import PATHS
 
 STUDY_T = (0.05, 0.1, 0.2, 0.5, 1.0)

@@ -100,7 +100,7 @@ def test_effort_is_evaluated_with_the_simulated_axle():
     """A wider robot (and a controller that knows it): effort = T sum(u1^2 + (l u2)^2) with its l."""
     from dwmr.controllers.paper import CommutedController
     from dwmr.runs.loop import run
-    from dwmr.model.references import make_reference
+    from dwmr.runs.registry import make_reference
 
     plant = MujocoPlant(0.5, params=ModelParams(wheel_separation=0.40), loop=InnerLoopParams(half_axle=0.20))
     log = run(CommutedController(0.5), plant, make_reference("circle", 0.5))

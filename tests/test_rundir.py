@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from dwmr.runs import rundir
+from dwmr.runs import folders, rundir
 from dwmr.cli import main
 from dwmr.runs.spec import RunSpec, execute
 
@@ -73,7 +73,7 @@ def test_a_run_directory_is_replaced_by_the_new_run(cwd, capsys):
     assert run_cli(capsys, "--out", "r", "--T", "0.25")[0] == 0
     assert json.loads((cwd / "r" / "metrics.json").read_text())["T"] == 0.25
     assert sorted(p.name for p in cwd.iterdir()) == ["r"]  # no temporary or set-aside copy left
-    assert rundir.is_run_dir(cwd / "r")
+    assert folders.is_run_dir(cwd / "r")
 
 
 @pytest.mark.parametrize("kind", ["to an empty folder", "to a run", "dangling"])
@@ -92,7 +92,7 @@ def test_out_a_symbolic_link_is_refused_before_the_run(cwd, capsys, kind):
 
 def test_any_name_the_filesystem_accepts_is_accepted_and_a_longer_one_refused_before_the_run(cwd, capsys):
     assert run_cli(capsys, "--out", "a" * 255)[0] == 0
-    assert rundir.is_run_dir(cwd / ("a" * 255))
+    assert folders.is_run_dir(cwd / ("a" * 255))
     code, err = run_cli(capsys, "--out", "b" * 256)
     assert code == 2 and "256 bytes" in err
     assert sorted(p.name for p in cwd.iterdir()) == ["a" * 255]
@@ -118,7 +118,7 @@ def test_runs_without_out_never_share_a_folder(cwd, capsys):
     for c in ("exact", "euler", "exact", "exact"):
         assert main(["run", "circle", *FAST, "--controller", c]) == 0
     names = sorted(p.name for p in (cwd / "runs").iterdir())
-    assert len(names) == 4 and all(rundir.is_run_dir(cwd / "runs" / n) for n in names)
+    assert len(names) == 4 and all(folders.is_run_dir(cwd / "runs" / n) for n in names)
     assert sum("-euler-T0.5-" in n for n in names) == 1 and sum("-exact-T0.5-" in n for n in names) == 3
 
 
@@ -128,17 +128,17 @@ def test_parallel_runs_without_out_never_share_a_folder(cwd):
                               stdout=subprocess.DEVNULL) for _ in range(4)]
     assert [p.wait(60) for p in procs] == [0, 0, 0, 0]
     names = [p.name for p in (cwd / "runs").iterdir()]
-    assert len(names) == 4 and all(rundir.is_run_dir(cwd / "runs" / n) for n in names)
+    assert len(names) == 4 and all(folders.is_run_dir(cwd / "runs" / n) for n in names)
 
 
 @pytest.mark.slow
 def test_a_second_writer_of_one_out_is_refused_while_the_first_is_alive(cwd):
     spec = RunSpec(path="circle", plant="kinematic")
-    with rundir.claim(rundir.check_out(cwd / "r")):
+    with folders.claim(rundir.check_out(cwd / "r")):
         with pytest.raises(ValueError, match=r"--out .*r: another dwmr run \(pid \d+\) is writing it"):
             execute(spec, cwd / "r", rrd=False, figures=False)
     execute(spec, cwd / "r", rrd=False, figures=False)  # the claim is released
-    assert rundir.is_run_dir(cwd / "r")
+    assert folders.is_run_dir(cwd / "r")
 
 
 @pytest.mark.slow
@@ -163,10 +163,10 @@ def test_concurrent_writers_on_one_out_end_with_one_complete_run(cwd):
 def test_a_killed_writers_temporary_is_removed_by_the_next_run_into_that_folder(cwd, capsys):
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
-    stale = cwd / (rundir.TEMP_PREFIX + "0123456789abcdef")
+    stale = cwd / (folders.TEMP_PREFIX + "0123456789abcdef")
     stale.mkdir()
     (stale / "signals.csv").write_text("k\n0\n")
-    (stale / rundir.MARKER).write_text(json.dumps({"format": rundir.FORMAT, "version": 1, "complete": False,
+    (stale / folders.MARKER).write_text(json.dumps({"format": folders.FORMAT, "version": 1, "complete": False,
                                                     "name": "o", "files": {},
                                                     "writer": {"pid": dead.pid, "host": os.uname().nodename}}))
     mine = cwd / ".dwmr-w-my-own-folder"  # a look-alike without dwmr's marker
@@ -185,15 +185,15 @@ def test_a_writer_on_another_host_is_alive_whatever_its_pid_here(cwd, capsys):
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
     here, there = os.uname().nodename, "another-node-" + os.uname().nodename
-    assert not rundir.owner_alive({"writer": {"pid": dead.pid, "host": here}})
-    assert rundir.owner_alive({"writer": {"pid": dead.pid, "host": there}})
-    marker = {"format": rundir.FORMAT, "version": 1, "complete": False, "files": {},
+    assert not folders.owner_alive({"writer": {"pid": dead.pid, "host": here}})
+    assert folders.owner_alive({"writer": {"pid": dead.pid, "host": there}})
+    marker = {"format": folders.FORMAT, "version": 1, "complete": False, "files": {},
               "writer": {"pid": dead.pid, "host": there}}
     for name in ("elsewhere", "o"):
-        tmp = cwd / rundir._temp_name(cwd / name, rundir.TEMP_PREFIX)
+        tmp = cwd / folders._temp_name(cwd / name, folders.TEMP_PREFIX)
         tmp.mkdir()
         (tmp / "signals.csv").write_text("k\n0\n")
-        (tmp / rundir.MARKER).write_text(json.dumps({**marker, "name": name}))
+        (tmp / folders.MARKER).write_text(json.dumps({**marker, "name": name}))
     before = tree(cwd)
     code, err = run_cli(capsys, "--out", "o")
     assert code == 2 and err.strip().count("\n") == 0
@@ -208,16 +208,16 @@ def test_a_claim_cut_short_before_its_marker_is_removed_and_nothing_that_holds_m
     lock) leaves it empty or holding only the partial marker: the next run into the folder removes
     it. A marker-less look-alike holding anything else, or a set-aside folder without a marker,
     is left alone."""
-    empty = cwd / (rundir.TEMP_PREFIX + "0" * 16)
+    empty = cwd / (folders.TEMP_PREFIX + "0" * 16)
     empty.mkdir()
-    partial = cwd / (rundir.TEMP_PREFIX + "1" * 16)
+    partial = cwd / (folders.TEMP_PREFIX + "1" * 16)
     partial.mkdir()
-    (partial / (rundir.MARKER + ".part")).write_text('{"format": "dwmr-r')
-    holds = cwd / (rundir.TEMP_PREFIX + "2" * 16)
+    (partial / (folders.MARKER + ".part")).write_text('{"format": "dwmr-r')
+    holds = cwd / (folders.TEMP_PREFIX + "2" * 16)
     holds.mkdir()
-    (holds / (rundir.MARKER + ".part")).write_text("{}")
+    (holds / (folders.MARKER + ".part")).write_text("{}")
     (holds / "notes.txt").write_text("mine")
-    aside = cwd / (rundir.ASIDE_PREFIX + "3" * 16)
+    aside = cwd / (folders.ASIDE_PREFIX + "3" * 16)
     aside.mkdir()
     assert run_cli(capsys, "--out", "o")[0] == 0
     assert not empty.exists() and not partial.exists()
@@ -240,7 +240,7 @@ def test_metrics_json_is_strict_json_with_null_for_non_finite_values(tmp_path):
     text = (tmp_path / "r" / "metrics.json").read_text()
     json.loads(text, parse_constant=lambda c: pytest.fail(f"non-standard JSON token {c}"))
     assert '"integral_band": null' in text  # inf: the integrator always runs
-    assert rundir.dumps({"a": float("inf"), "b": [float("nan"), 1.5]}) == '{\n  "a": null,\n  "b": [\n    null,\n    1.5\n  ]\n}\n'
+    assert folders.dumps({"a": float("inf"), "b": [float("nan"), 1.5]}) == '{\n  "a": null,\n  "b": [\n    null,\n    1.5\n  ]\n}\n'
 
 
 @pytest.mark.parametrize("args", [
@@ -288,7 +288,7 @@ def test_ctrl_c_or_sigterm_during_a_run_is_one_line_and_leaves_the_previous_run(
                              "--no-figures", "--out", "r"], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     try:
-        _wait_for(lambda: any(p.name.startswith(rundir.TEMP_PREFIX) for p in cwd.iterdir()))
+        _wait_for(lambda: any(p.name.startswith(folders.TEMP_PREFIX) for p in cwd.iterdir()))
         proc.send_signal(signum)
         out, err = proc.communicate(timeout=20)
     finally:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from dwmr.runs import rundir
+from dwmr.runs import folders, rundir
 from dwmr.runs.spec import RunSpec
 from dwmr.runs import sweep as sweep_module
 from dwmr.runs.sweep import STUDY_MARKER, Interrupted, run_id, sweep, sweep_lock
@@ -33,7 +33,7 @@ def fake_temporary(folder: Path, name: str, pid: int) -> Path:
     t = folder / name
     t.mkdir()
     (t / "signals.csv").write_text("k\n0\n")
-    (t / rundir.MARKER).write_text(json.dumps({"format": rundir.FORMAT, "version": 1, "complete": False,
+    (t / folders.MARKER).write_text(json.dumps({"format": folders.FORMAT, "version": 1, "complete": False,
                                                "name": "x", "files": {},
                                                "writer": {"pid": pid, "host": os.uname().nodename}}))
     return t
@@ -41,8 +41,8 @@ def fake_temporary(folder: Path, name: str, pid: int) -> Path:
 
 def test_a_sweep_removes_only_its_own_abandoned_temporaries(tmp_path):
     sweep(specs(1), tmp_path, workers=1, progress=False)
-    abandoned = fake_temporary(tmp_path, rundir.TEMP_PREFIX + "a" * 16, dead_pid())
-    live = fake_temporary(tmp_path, rundir.TEMP_PREFIX + "b" * 16, os.getpid())  # another writer, alive
+    abandoned = fake_temporary(tmp_path, folders.TEMP_PREFIX + "a" * 16, dead_pid())
+    live = fake_temporary(tmp_path, folders.TEMP_PREFIX + "b" * 16, os.getpid())  # another writer, alive
     users = tmp_path / ".my-Thesis.backup"
     users.mkdir()
     (users / "thesis.tex").write_text("x")
@@ -126,7 +126,7 @@ CORRUPTIONS = {
     "run.rrd 0 bytes": lambda d: (d / "run.rrd").write_bytes(b""),
     "marker incomplete": lambda d: _edit_marker(d, complete=False),
     "another spec's run": lambda d: _edit_marker(d, spec="0" * 64),
-    "marker garbage": lambda d: (d / rundir.MARKER).write_text("{"),
+    "marker garbage": lambda d: (d / folders.MARKER).write_text("{"),
 }
 
 
@@ -137,9 +137,9 @@ def _same_size(path: Path, text: str) -> None:
 
 
 def _edit_marker(d: Path, **change) -> None:
-    m = json.loads((d / rundir.MARKER).read_text())
+    m = json.loads((d / folders.MARKER).read_text())
     m.update(change)
-    (d / rundir.MARKER).write_text(json.dumps(m))
+    (d / folders.MARKER).write_text(json.dumps(m))
 
 
 @pytest.mark.parametrize("kind", list(CORRUPTIONS))
@@ -178,7 +178,7 @@ def test_code_changes_and_force_recompute_and_an_edit_changes_the_fingerprint(tm
     capfd.readouterr()
     sweep(s, tmp_path, workers=1, progress=False)
     assert "(recomputed: 2 code changed)" in capfd.readouterr().err
-    assert json.loads((tmp_path / run_id(s[0]) / rundir.MARKER).read_text())["code"] == "0.1.0+edited"
+    assert json.loads((tmp_path / run_id(s[0]) / folders.MARKER).read_text())["code"] == "0.1.0+edited"
     stamp = (tmp_path / run_id(s[0]) / "metrics.json").stat().st_mtime_ns
     sweep(s, tmp_path, workers=1, progress=False, force=True)
     assert (tmp_path / run_id(s[0]) / "metrics.json").stat().st_mtime_ns != stamp
@@ -278,7 +278,7 @@ def test_ctrl_c_or_sigterm_stops_a_sweep_keeps_finished_runs_and_writes_partial_
     table = (tmp_path / "study" / "results.partial.csv").read_text().splitlines()
     assert len(table) - 1 == kept >= 2  # a row for every finished run, and only those
     assert not (tmp_path / "study" / "results.csv").exists()
-    assert not any(p.name.startswith(rundir.TEMP_PREFIX) for p in runs.iterdir())  # stopped runs cleaned
+    assert not any(p.name.startswith(folders.TEMP_PREFIX) for p in runs.iterdir())  # stopped runs cleaned
     wait_for(lambda: not any(alive(w) for w in workers), timeout=5)
 
 
@@ -382,7 +382,7 @@ def test_a_sweep_recomputes_a_run_whose_user_controller_file_was_edited(tmp_path
     again = sweep(s, root, workers=1, progress=False)[0]
     assert "reused" not in capfd.readouterr().err and again["failure"] == ""
     assert again["run"] != first  # the run's name carries the file's hash: a new run, never the old one
-    marker = json.loads((root / again["run"] / rundir.MARKER).read_text())
+    marker = json.loads((root / again["run"] / folders.MARKER).read_text())
     assert marker["sources"] == {str(law.resolve()): __import__("hashlib").sha256(law.read_bytes()).hexdigest()}
 
 
@@ -397,11 +397,11 @@ def test_a_run_killed_with_sigkill_leaves_a_temporary_the_next_run_removes(tmp_p
     proc = subprocess.Popen([sys.executable, "-m", "dwmr", "run", "paper", "--T", "0.01", "--no-rrd", "--no-figures",
                              "--out", "r"], cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        wait_for(lambda: any(p.name.startswith(rundir.TEMP_PREFIX) for p in tmp_path.iterdir()), timeout=30)
+        wait_for(lambda: any(p.name.startswith(folders.TEMP_PREFIX) for p in tmp_path.iterdir()), timeout=30)
     finally:
         proc.kill()
         proc.wait()
-    assert any(p.name.startswith(rundir.TEMP_PREFIX) for p in tmp_path.iterdir())
+    assert any(p.name.startswith(folders.TEMP_PREFIX) for p in tmp_path.iterdir())
     assert (tmp_path / "r" / "metrics.json").read_bytes() == before
     assert subprocess.run([*cmd, "--out", "other"], cwd=tmp_path).returncode == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["other", "r"]

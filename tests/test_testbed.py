@@ -8,7 +8,7 @@ import rerun as rr
 
 from dwmr.model.kinematics import step_exact, wheel_speeds
 from dwmr.views.recording import SIGNALS
-from dwmr.model.references import make_reference
+from dwmr.runs.registry import make_reference
 from dwmr.runs.spec import RunSpec, execute
 from rrdtools import seconds, temporal
 

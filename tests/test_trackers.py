@@ -29,7 +29,8 @@ from dwmr.controllers.rear_wheel import RearWheelFeedback
 from dwmr.model.kinematics import step_exact, wheel_speeds
 from dwmr.runs.loop import run
 from dwmr.plants.base import KinematicPlant
-from dwmr.model.references import Reference, make_reference
+from dwmr.model.references import Reference
+from dwmr.runs.registry import make_reference
 from dwmr.model.geometry import NOMINAL
 
 PATHS = ("paper", "circle", "figure8")  # the built-in paths

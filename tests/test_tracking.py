@@ -8,7 +8,7 @@ from dwmr.model.gains import PAPER_POLES, PRINTED_GAINS, Poles, coefficients
 from dwmr.controllers.paper import CommutedController, distance_to_multiple
 from dwmr.runs.loop import run
 from dwmr.plants.base import KinematicPlant
-from dwmr.model.references import make_reference
+from dwmr.runs.registry import make_reference
 from dwmr.runs.registry import PATHS
 
 

@@ -198,10 +198,3 @@ def figure8(T: float, a: float = 1.0, b: float = 0.63, duration: float = 30.0) -
                   np.linspace(0, 2 * np.pi, 9), closed=True)
     arc = curve.s_of_u(np.concatenate([[0.0], s]))
     return Reference.from_inputs("figure8", T, inputs, start, geometry, rates, curve=curve, arc=arc)
-
-
-def make_reference(name: str, T: float, **options) -> Reference:
-    """The reference registered as `name` (dwmr.runs.registry.PATHS) at period T, with its options."""
-    from dwmr.runs.registry import PATHS
-
-    return PATHS.create(name, T, options)

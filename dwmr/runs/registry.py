@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from dwmr.model.paths.files import is_path_file
+from dwmr.model.references import Reference
 
 
 @dataclass(frozen=True)
@@ -246,3 +247,8 @@ PATHS.add("lane_change", "dwmr.model.paths.tracks:lane_change",
           "a 1 m shift to the left over 4 m between 2 m straights, curvature-continuous")
 PATHS.add("line", "dwmr.model.paths.tracks:line", "a straight line from rest to rest (odometry calibration's scale run)")
 PATHS.add("s_curve", "dwmr.model.paths.tracks:s_curve", "smooth 90 deg turns left then right between 1 m straights")
+
+
+def make_reference(name: str, T: float, **options) -> Reference:
+    """The reference registered as `name` (PATHS) at period T, with its options."""
+    return PATHS.create(name, T, options)

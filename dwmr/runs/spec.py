@@ -18,11 +18,12 @@ from dwmr.runs.ensemble import Spread, check_members, offset
 from dwmr.model.gains import Poles
 from dwmr.runs.loop import run
 from dwmr.logs.metrics import compute_metrics
-from dwmr.runs import rundir
+from dwmr.runs import folders, rundir
 from dwmr.validation import finite_number, plain
 from dwmr.model.paths.files import is_path_file
 from dwmr.runs.registry import CONTROLLERS, PATHS, PLANTS, absolute, source_file
 from dwmr.logs.runlog import GrowingLog, RunLog
+from dwmr.views.display import has_display
 
 __all__ = ["CONTROLLERS", "PATHS", "PLANTS", "RunSpec", "build", "execute", "simulate", "summary"]
 
@@ -255,7 +256,7 @@ def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
 
         live = LiveStream.open(spawn=spawn, connect=connect)
     try:
-        with rundir.claim(target, new=out is None) as claimed:
+        with folders.claim(target, new=out is None) as claimed:
             others = [compute_metrics(simulate(m, parts=p)) for m, p in zip(members, member_parts)]
             log = simulate(spec, progress=progress, parts=parts, observe=live)
             if live is not None:
@@ -312,18 +313,6 @@ def ensemble_line(ensemble: dict) -> str:
     line += (f": max true position error median {s.median:.3g} m, min-max {s.lo:.3g}-{s.hi:.3g} m "
              f"({s.relative:.1%} of the median{', SENSITIVE: quote the median and spread' if s.sensitive else ''})")
     return line + (f"; {failed} member(s) failed." if failed else ".")
-
-
-def has_display(environ: dict | None = None) -> bool:
-    """True when a native window can open: DISPLAY or WAYLAND_DISPLAY set (X11 / Wayland), or not
-    Linux (macOS and Windows always have a window system)."""
-    import os
-    import sys
-
-    env = os.environ if environ is None else environ
-    if not sys.platform.startswith("linux"):
-        return True
-    return bool(env.get("DISPLAY") or env.get("WAYLAND_DISPLAY"))
 
 
 def viewer_hint(rrd: Path, environ: dict | None = None) -> str:

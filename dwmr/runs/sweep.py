@@ -32,7 +32,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
-from dwmr.runs import rundir
+from dwmr.runs import folders, rundir
 from dwmr.runs.ensemble import DEFAULT_MEMBERS, check_members
 from dwmr.logs.metrics import FIGURES
 from dwmr.versions import as_text
@@ -114,7 +114,7 @@ def sweep_lock(root: Path) -> Iterator[None]:
             raise ValueError(f"{root}: another sweep (pid {pid}) is running in this folder; "
                              f"wait for it or use another folder") from None
         os.ftruncate(fd, 0)
-        os.pwrite(fd, rundir.dumps({"format": "dwmr-sweep", "writer": rundir.owner()}).encode(), 0)
+        os.pwrite(fd, folders.dumps({"format": "dwmr-sweep", "writer": folders.owner()}).encode(), 0)
         yield
     finally:
         os.close(fd)  # releases the lock
@@ -153,8 +153,8 @@ def sweep(
     root = check_root(root)
     root.mkdir(parents=True, exist_ok=True)
     with sweep_lock(root), _stopped_by_signals() as stop:
-        with rundir.parent_lock(root):
-            rundir.remove_abandoned(root)
+        with folders.parent_lock(root):
+            folders.remove_abandoned(root)
         dirs = [root / run_id(s) for s in specs]
         rows: list[dict | None] = [None] * len(specs)
         todo, first, redo = [], {}, collections.Counter()
@@ -168,7 +168,7 @@ def sweep(
                 continue
             if why != "not run yet":
                 redo[why] += 1
-            if d.exists() and not rundir.is_run_dir(d):  # not dwmr's: never replaced
+            if d.exists() and not folders.is_run_dir(d):  # not dwmr's: never replaced
                 rows[i] = flat_row(spec, {"failure": f"{d} exists and is not a dwmr run directory; "
                                                      f"move it away to run this spec"}, d)
             else:
@@ -186,8 +186,8 @@ def sweep(
         except KeyboardInterrupt:
             runner.close()  # the workers are stopped before what they left is read
             bar.close()
-            with rundir.parent_lock(root):
-                rundir.remove_abandoned(root)  # the temporaries of the runs stopped midway
+            with folders.parent_lock(root):
+                folders.remove_abandoned(root)  # the temporaries of the runs stopped midway
             for i in todo:  # a run a worker finished while the stop came, before its row did
                 finished = rows[i] is None and rundir.verify_run(dirs[i], specs[i].as_config(),
                                                                  specs[i].user_sources())[0]
@@ -424,7 +424,7 @@ def _study_marker(out: Path) -> dict | None:
 
 def _write_study_marker(out: Path, marker: dict) -> None:
     with atomic_write(out / STUDY_MARKER) as fh:
-        fh.write(rundir.dumps(marker))
+        fh.write(folders.dumps(marker))
 
 
 def run_study(prog: str, out: Path, specs: list[RunSpec], labels: list[dict], tables, ensemble: int = 1,

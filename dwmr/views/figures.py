@@ -32,6 +32,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from dwmr.model import geometry as geo
+from dwmr.views import drawing
 from dwmr.logs.runlog import RunLog
 
 DPI = 120
@@ -197,7 +198,7 @@ def _true_path(log: RunLog) -> tuple[np.ndarray, np.ndarray]:
 
         _, xy = motion(log)
         return xy[:, 0], xy[:, 1]
-    _, xt, yt, _ = geo.true_motion(log)
+    _, xt, yt, _ = drawing.true_motion(log)
     return xt, yt
 
 
@@ -339,16 +340,16 @@ def fig5_path(log: RunLog) -> Figure:
     paths = {"reference": reference_arcs(log), "true": _true_path(log),
              "odometry": (np.asarray(s["x1"], dtype=float), np.asarray(s["x2"], dtype=float))}
     _draw_paths(ax, log, paths)
-    snaps = geo.snapshot_poses(log)
+    snaps = drawing.snapshot_poses(log)
     robot = geo.of_run(log.config)
     outlines = []
     for i, (t, x, y, th) in enumerate(snaps):
         polys = robot.outline_at(x, y, th)
         for j, poly in enumerate(polys):
             ax.plot(poly[:, 0], poly[:, 1], color=COLORS["robot"], lw=0.8,
-                    label=f"robot every {geo.SNAPSHOT_PERIOD:g} s" if i == 0 and j == 0 else None)
+                    label=f"robot every {drawing.SNAPSHOT_PERIOD:g} s" if i == 0 and j == 0 else None)
         outlines.append(np.vstack(polys))
-    patch = geo.slip_patch(log)
+    patch = drawing.slip_patch(log)
     if patch is not None:
         x, y, hx, hy, mu = patch
         ax.add_patch(Rectangle((x - hx, y - hy), 2 * hx, 2 * hy, color="gold", alpha=0.4,

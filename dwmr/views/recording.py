@@ -30,7 +30,7 @@ Entity paths (stable: tests and users rely on them)
     floor/robot             Transform3D over time, the chassis body frame (axle centre at its rest
                             height): the true pose (the trace, at most ROBOT_RATE_HZ, when present,
                             else the samples); under it the robot's bodies and geoms as the
-                            compiled MuJoCo model has them (dwmr.model.geometry.model_bodies):
+                            compiled MuJoCo model has them (dwmr.views.drawing.model_bodies):
     floor/robot/<body>      Transform3D of each body in the chassis frame: static for the chassis
                             and the castors, over time for the wheels (their hinge angle phi_r,
                             phi_l from the trace about the axle)
@@ -69,6 +69,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from dwmr.model import geometry as geo
+from dwmr.views import drawing
+from dwmr.views.display import has_display
 from dwmr.logs.runlog import GrowingLog, RunLog
 
 APP_ID = "dwmr"
@@ -167,7 +169,7 @@ def _rgba(rgba) -> list[int]:
     return [int(round(255 * min(max(float(c), 0.0), 1.0))) for c in rgba]
 
 
-def _shape_archetype(shape: geo.Shape):
+def _shape_archetype(shape: drawing.Shape):
     """The Rerun archetype of a MuJoCo geom, centred in its own frame (its axis +z, as MuJoCo's)."""
     color = _rgba(shape.rgba)
     if shape.kind == "box":
@@ -387,7 +389,7 @@ def _legend_entries(log: RunLog) -> list[tuple[str, int]]:
                ("true path" + (" (1 kHz)" if log.trace is not None else ""), TRUE_COLOR),
                ("odometry (controller)", ODOMETRY_COLOR),
                ("robot every 7 s", SNAPSHOT_COLOR)]
-    if geo.slip_patch(log) is not None:
+    if drawing.slip_patch(log) is not None:
         entries.append(("slip patch", SLIP_COLOR))
     return entries
 
@@ -458,13 +460,13 @@ def _log_paths(rec: rr.RecordingStream, log: RunLog, drawn: dict) -> None:
                                                    radii=0.01), static=True)
         if log.reference is not None:
             drawn["reference"] = True
-    t_true, x_true, y_true, _ = geo.true_motion(log)
+    t_true, x_true, y_true, _ = drawing.true_motion(log)
     idx = _decimate(len(t_true))
     rec.log("floor/true", rr.LineStrips3D([_path3d(x_true[idx], y_true[idx], 0.002)], colors=TRUE_COLOR, radii=0.01),
             static=True)
     rec.log("floor/odometry", rr.LineStrips3D([_path3d(s["x1"], s["x2"], 0.004)], colors=ODOMETRY_COLOR, radii=0.008),
             static=True)
-    poses = geo.snapshot_poses(log)
+    poses = drawing.snapshot_poses(log)
     if len(poses) and len(poses) != drawn.get("snapshots"):
         robot = geo.of_run(log.config)  # as simulated: the run's wheel radii and separation
         snaps = [_path3d(p[:, 0], p[:, 1], 0.006) for _, x, y, th in poses for p in robot.outline_at(x, y, th)]
@@ -481,11 +483,11 @@ def _log_paths(rec: rr.RecordingStream, log: RunLog, drawn: dict) -> None:
             drawn["ground"] = (*lo, *hi)
 
 
-def _log_scene(rec: rr.RecordingStream, log: RunLog, bodies: tuple[geo.Body, ...]) -> None:
+def _log_scene(rec: rr.RecordingStream, log: RunLog, bodies: tuple[drawing.Body, ...]) -> None:
     """What does not change during a run: the view coordinates, the slip patch, the robot's bodies
     and geoms (the compiled MuJoCo model's), the reference marker's style."""
     rec.log("floor", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    patch = geo.slip_patch(log)
+    patch = drawing.slip_patch(log)
     if patch is not None:
         x, y, hx, hy, mu = patch
         rec.log("floor/slip_patch", rr.Boxes3D(centers=[[x, y, 0.0]], half_sizes=[[hx, hy, 0.0005]],
@@ -511,13 +513,13 @@ def _log_scene(rec: rr.RecordingStream, log: RunLog, bodies: tuple[geo.Body, ...
     rec.log("floor/reference_pose", rr.Points3D.from_fields(colors=REFERENCE_COLOR, radii=0.03), static=True)
 
 
-def _log_motion(rec: rr.RecordingStream, batch: RunLog, bodies: tuple[geo.Body, ...], height: float,
+def _log_motion(rec: rr.RecordingStream, batch: RunLog, bodies: tuple[drawing.Body, ...], height: float,
                 phase: int, every: int) -> tuple[int, np.ndarray]:
     """The robot's pose over the batch's true motion (the chassis frame, the axle centre at its
     rest height) and its wheels' hinge angles, every `every`-th row of the run's true motion
     counting from `phase` in this batch; returns the next batch's phase and the rows sent
     (t, x1, x2, theta0)."""
-    t_true, x_true, y_true, th_true = geo.true_motion(batch)
+    t_true, x_true, y_true, th_true = drawing.true_motion(batch)
     rows = np.arange(phase, len(t_true), every)
     if not len(rows):
         return phase - len(t_true), np.zeros((0, 4))
@@ -644,14 +646,14 @@ class Recorder:
         if not self._parts:
             if self.blueprint:
                 rec.send_blueprint(build_blueprint(batch), make_active=True, make_default=True)
-            self._height, self._bodies = geo.model_bodies(batch.config)
+            self._height, self._bodies = drawing.model_bodies(batch.config)
             _log_scene(rec, batch, self._bodies)
             _log_styles(rec, batch)
             _log_legend(rec, batch)
         self._parts.append(batch)
         if batch.samples:
             if self._every is None:
-                t = geo.true_motion(batch)[0]
+                t = drawing.true_motion(batch)[0]
                 self._every = max(1, int(round(1.0 / (ROBOT_RATE_HZ * float(np.median(np.diff(t))))))) \
                     if len(t) > 1 else 1
             self._phase, motion = _log_motion(rec, batch, self._bodies, self._height, self._phase, self._every)
@@ -763,8 +765,6 @@ class LiveStream:
         """Start a native viewer (`spawn`; it needs a display) or connect to the viewer or gRPC server
         at `connect` (a URL or port, grpc_url). ValueError, before anything is sent, when the
         viewer cannot open or nothing listens at the URL."""
-        from dwmr.runs.spec import has_display
-
         if spawn and connect is not None:
             raise ValueError("--spawn and --connect: give one (--spawn starts a viewer, --connect uses a running one)")
         rec = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4())
