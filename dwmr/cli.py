@@ -18,6 +18,7 @@ from dwmr.runs.ensemble import DEFAULT_MEMBERS
 from dwmr.runs.options import assign, merge, option
 from dwmr.runs.registry import CONTROLLERS, PATHS, PLANTS, label
 from dwmr.runs.spec import RunSpec, execute, summary
+from dwmr.studies import arguments
 
 
 PASSTHROUGH = {
@@ -90,10 +91,10 @@ def parser(help_wanted: bool = True) -> argparse.ArgumentParser:
                         "when this run is complete (default: a new folder "
                         "runs/PATH-PLANT-CONTROLLER-T<T>-<hash>-<date-time>)")
     r.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
-    r.add_argument("--ensemble", type=count(1, "runs", maximum=1000), default=DEFAULT_MEMBERS, metavar="N",
-                   help=f"also run members 1 .. N-1 of the run's round-off ensemble (initial pose offsets of "
-                        f"about 1e-9) and report each figure's median and spread: ensemble.csv, metrics.json's "
-                        f"ensemble (default {DEFAULT_MEMBERS}; 1: the run alone)")
+    arguments.ensemble(r, DEFAULT_MEMBERS,
+                       help=f"also run members 1 .. N-1 of the run's round-off ensemble (initial pose offsets of "
+                            f"about 1e-9) and report each figure's median and spread: ensemble.csv, metrics.json's "
+                            f"ensemble (default {DEFAULT_MEMBERS}; 1: the run alone)")
     live = r.add_argument_group("watching live (README: Watching a run live)")
     live.add_argument("--spawn", action="store_true",
                       help="start a native Rerun viewer and stream the run to it while it runs (needs a display)")
@@ -119,14 +120,13 @@ def parser(help_wanted: bool = True) -> argparse.ArgumentParser:
                                      "and results.csv")
     s.add_argument("grid", type=Path, help="a TOML file of RunSpec fields with a [grid] table of lists "
                                            "(dwmr/runs/config.py; README 'Experiments from files')")
-    s.add_argument("--out", type=Path, default=None, help="study folder (default: runs/GRID); runs go to OUT/runs")
-    s.add_argument("--workers", type=count(1, "processes", maximum=256), default=None, help="worker processes (default: all cores)")
+    arguments.out(s, None, help="study folder (default: runs/GRID); runs go to OUT/runs")
+    arguments.workers(s)
     s.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
     s.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
-    s.add_argument("--force", action="store_true", help="recompute every run, finished or not")
-    s.add_argument("--ensemble", type=count(1, "runs", maximum=1000), default=1, metavar="N",
-                   help="run every grid point as N members of its round-off ensemble (column member; "
-                        "default 1: one run a point; the studies and dwmr run use 5)")
+    arguments.force(s)
+    arguments.ensemble(s, 1, help="run every grid point as N members of its round-off ensemble (column member; "
+                                  "default 1: one run a point; the studies and dwmr run use 5)")
     sub.add_parser("versions", help="dwmr's, Python's and every dependency's version, and which differ from the "
                                     "lock (dwmr/constraints.txt) the documented figures were produced with")
     for name, what in PASSTHROUGH.items():

@@ -1,12 +1,10 @@
-"""The calibrated robustness study (experiments/calibrated.py) end to end on its quick grid."""
+"""The calibrated robustness study (dwmr/studies/calibrated.py) end to end on its quick grid."""
 import csv
-import importlib.util
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-STUDY = Path(__file__).resolve().parents[1] / "experiments" / "calibrated.py"
+from dwmr.studies import calibrated as calibrated_study
 
 
 @pytest.mark.slow
@@ -15,9 +13,7 @@ def test_quick_calibrated_study_on_an_ensemble_of_two(tmp_path):
     median and range are those of its runs; the calibration recovers a radius fault: with the
     nominal odometry the robot with wheels up to 1 % off drifts by more than 1 % of the path's
     3.5 m reach (35 mm), calibrated it tracks within the paper's 1 cm."""
-    spec = importlib.util.spec_from_file_location("calibrated_study", STUDY)
-    study = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(study)
+    study = calibrated_study
     assert study.main(["--out", str(tmp_path), "--quick", "--workers", "2", "--ensemble", "2"]) == 0
     with open(tmp_path / "results.csv") as fh:
         rows = list(csv.DictReader(fh))

@@ -1,24 +1,13 @@
-"""experiments/conditioning.py: each configuration is the paper run with the one change it names,
-and its table is the CSV's numbers."""
-import importlib.util
-from pathlib import Path
-
+"""The conditioning study (dwmr/studies/conditioning.py): each configuration is the paper run with
+the one change it names, and its table is the CSV's numbers."""
 import numpy as np
 
 from dwmr.runs.spec import RunSpec
-
-STUDY = Path(__file__).resolve().parents[1] / "experiments" / "conditioning.py"
-
-
-def load_study():
-    spec = importlib.util.spec_from_file_location("conditioning_study", STUDY)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from dwmr.studies import conditioning as conditioning_study
 
 
 def test_the_default_configuration_is_dwmr_run_paper_and_each_other_changes_one_part():
-    study = load_study()
+    study = conditioning_study
     specs = {labels["configuration"]: spec for labels, spec in study.grid()}
     assert specs["default"] == RunSpec()  # the same runs as `dwmr run paper`'s ensemble
     for name, spec in specs.items():
@@ -27,7 +16,7 @@ def test_the_default_configuration_is_dwmr_run_paper_and_each_other_changes_one_
 
 
 def test_the_table_is_median_min_max_and_spread_of_the_rows():
-    study = load_study()
+    study = conditioning_study
     errors = [0.0085, 0.0081, 0.0107, 0.0083, 0.0086]
     rows = [{"configuration": "default", "max_position_error_true": e, "switches": 2, "failure": "", "versions": ""}
             for e in errors]

@@ -1,6 +1,5 @@
 """The robustness study and the sweep under failure and interruption."""
 import csv
-import importlib.util
 import os
 import signal
 import subprocess
@@ -13,6 +12,7 @@ import pytest
 
 from dwmr.runs.spec import RunSpec, simulate
 from dwmr.runs.sweep import sweep
+from dwmr.studies import robustness as robustness_study
 
 STUDY = Path(__file__).resolve().parents[1] / "experiments" / "robustness.py"
 
@@ -20,13 +20,6 @@ STUDY = Path(__file__).resolve().parents[1] / "experiments" / "robustness.py"
 def read_rows(path):
     with open(path) as fh:
         return list(csv.DictReader(fh))
-
-
-def load_study():
-    spec = importlib.util.spec_from_file_location("robustness", STUDY)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.mark.slow
@@ -84,7 +77,7 @@ def test_a_killed_sweep_restarts_without_recomputing_finished_runs(resumed_quick
     after = {p: p.stat().st_mtime_ns for p in finished_runs(runs)}
     assert all(after[p] == t for p, t in finished.items())  # nothing finished was recomputed
     assert [p.name for p in runs.glob(".*")] == [".dwmr-sweep.json"]  # no half-written run is left behind
-    assert len(read_rows(out / "results.csv")) == 2 * len(load_study().grid(load_study().QUICK))
+    assert len(read_rows(out / "results.csv")) == 2 * len(robustness_study.grid(robustness_study.QUICK))
 
 
 @pytest.mark.slow
@@ -94,7 +87,7 @@ def test_the_quick_study_writes_its_tables_and_figures(resumed_quick_study):
     (members 0 and 1), a cell the median and range of its runs (the seeds of each member), as
     summary.csv says and numpy computes here."""
     tmp_path, _, returncode = resumed_quick_study
-    study = load_study()
+    study = robustness_study
     assert returncode == 0
     rows = read_rows(tmp_path / "results.csv")
     n = len(study.grid(study.QUICK))

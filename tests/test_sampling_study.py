@@ -1,6 +1,5 @@
 """The sampling-period study: its claims on the kinematic plant, and the quick study end to end."""
 import csv
-import importlib.util
 import math
 import sys
 from pathlib import Path
@@ -9,16 +8,9 @@ import numpy as np
 import pytest
 
 from dwmr.runs.spec import RunSpec, simulate
+from dwmr.studies import sampling_period as sampling_period_study
 
 STUDY = Path(__file__).resolve().parents[1] / "experiments" / "sampling_period.py"
-
-
-def load_study():
-    spec = importlib.util.spec_from_file_location("sampling_period", STUDY)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
 
 
 def shown(values, scale=1000.0):
@@ -52,7 +44,7 @@ def test_round_off_from_zero_error_is_a_property_of_the_feedforward(path):
     Euler design are far from it at every T, and Euler and Kanayama are first order in T while
     lambda T <= 0.2 (error doubles with T, to 25 %; DFL's error is set by its division by the
     speed near rest instead)."""
-    study = load_study()
+    study = sampling_period_study
     Ts = study.FULL["T"]
     for design in ("exact", "exact_robust", "exact_point", "dfl, held", "kanayama, held"):
         for T in Ts:
@@ -67,7 +59,7 @@ def test_round_off_from_zero_error_is_a_property_of_the_feedforward(path):
 
 
 def test_tuning_picks_the_smallest_iae_and_never_a_failed_run():
-    study = load_study()
+    study = sampling_period_study
     rows = [{"design": "a", "T": 0.5, "lambda": 1.0, "iae": 0.3, "failure": ""},
             {"design": "a", "T": 0.5, "lambda": 2.0, "iae": 0.1, "failure": "sample 3: singular"},
             {"design": "a", "T": 0.5, "lambda": 0.5, "iae": 0.2, "failure": ""},
@@ -77,7 +69,7 @@ def test_tuning_picks_the_smallest_iae_and_never_a_failed_run():
 
 
 def test_the_baseline_ratio_skips_cells_without_a_baseline_and_counts_a_failed_design_as_a_miss():
-    study = load_study()
+    study = sampling_period_study
 
     def row(design, error, failure="", path="circle"):
         return {"design": design, "gains": "matched", "scenario": "zero_error", "plant": "mujoco", "path": path,
@@ -106,7 +98,7 @@ def ensemble_rows(errors: dict[str, list[float]], scenario="zero_error", path="c
 def test_best_designs_ranks_by_the_median_and_marks_overlapping_ranges_as_ties():
     """The best is the smallest median, not the smallest run; best and 2nd, and a design and the
     best baseline, are a tie where their min-max ranges overlap; the ratio is median / median."""
-    study = load_study()
+    study = sampling_period_study
     # kanayama's median 0.006 is the best though exact_robust has the smallest run; the ranges overlap
     rows = ensemble_rows({"kanayama, held": [0.005, 0.006, 0.007], "exact_robust": [0.001, 0.009, 0.010]})
     md, (row,) = study.best_designs(rows)
@@ -131,7 +123,7 @@ def test_best_designs_ranks_by_the_median_and_marks_overlapping_ranges_as_ties()
 
 
 def test_a_target_holds_on_the_median_and_names_a_range_that_crosses_the_bound():
-    study = load_study()
+    study = sampling_period_study
     # zero error, circle, T = 0.5 s: bound 1 cm; median 9.5 mm within, the max 11 mm beyond
     rows = ensemble_rows({"exact_robust": [0.009, 0.0095, 0.011]})
     (name, ok, numbers), *_ = study.targets(rows, "exact_robust")
@@ -145,7 +137,7 @@ def test_a_target_holds_on_the_median_and_names_a_range_that_crosses_the_bound()
 def test_read_rows_reads_a_results_csv_from_before_ensembles(tmp_path):
     """A results.csv without `member` and `versions` (written before round-off ensembles): its runs
     are members 0, their versions unrecorded, and the report is written from it."""
-    study = load_study()
+    study = sampling_period_study
     old = tmp_path / "results.csv"
     cols = ["design", "gains", "scenario", "plant", "path", "T", "seed", "max_position_error_true",
             "final_position_error_true", "settling_time_s", "max_position_error_after_transient", "effort",
@@ -166,7 +158,7 @@ def test_read_rows_reads_a_results_csv_from_before_ensembles(tmp_path):
 def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scenario(tmp_path):
     """On an ensemble of two (members 0 and 1; the tuning runs one member each): every cell of the
     tables the median and range of the CSV's runs of that cell."""
-    study = load_study()
+    study = sampling_period_study
     assert study.main(["--out", str(tmp_path), "--quick", "--workers", "1", "--ensemble", "2"]) == 0
     with open(tmp_path / "results.csv") as fh:
         rows = list(csv.DictReader(fh))
@@ -263,7 +255,7 @@ def test_the_full_grid_gives_every_design_the_same_cases():
     (instantaneous) variants only the fault-free ones; the noise seeds are the same realisations
     for every design (0-7 for the two checked designs, 0-1 for the others, 0 tuned); tuned runs
     never use the training path or seed; the trackers have no paper-gains column."""
-    study = load_study()
+    study = sampling_period_study
     axes = study.FULL
     tuned = {(d.label, T): 1.0 for d in study.DESIGNS for T in axes["T"]}
     grid = study.evaluation_grid(axes, tuned)

@@ -1,24 +1,13 @@
-"""The study figures (experiments/sampling_period.py, experiments/robustness.py) from their tables
+"""The study figures (dwmr/studies/sampling_period.py, dwmr/studies/robustness.py) from their tables
 alone: written in each requested format, with what makes them readable."""
 from __future__ import annotations
-
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import pytest
 
-EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+from dwmr.studies import robustness as robustness_study, sampling_period as sampling_period_study
+
 MAGIC = {"png": b"\x89PNG\r\n\x1a\n", "pdf": b"%PDF-", "svg": b"<?xml"}
-
-
-def load(name):
-    spec = importlib.util.spec_from_file_location(name, EXPERIMENTS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
 
 
 def _sampling_rows():
@@ -38,7 +27,7 @@ def _sampling_rows():
 
 @pytest.mark.parametrize("formats", [("png",), ("png", "pdf", "svg"), ("svg",)])
 def test_error_vs_T_is_written_in_each_requested_format(tmp_path, formats):
-    study = load("sampling_period")
+    study = sampling_period_study
     written = study.plot(_sampling_rows(), lambda base: tmp_path / base, formats)
     assert [p.name for p in written] == [f"error_vs_T_circle.{f}" for f in formats]
     for p in written:
@@ -48,7 +37,7 @@ def test_error_vs_T_is_written_in_each_requested_format(tmp_path, formats):
 
 
 def test_error_vs_T_draws_round_off_on_a_floor_and_names_what_lies_there(tmp_path):
-    study = load("sampling_period")
+    study = sampling_period_study
     (svg,) = study.plot(_sampling_rows(), lambda base: tmp_path / base, ("svg",))
     text = svg.read_text()
     # the exact design's 1e-16 m on the kinematic plant is named on the floor (drawn at 1 um),
@@ -76,7 +65,7 @@ def _summary():
 
 @pytest.mark.parametrize("formats", [("png",), ("png", "pdf", "svg")])
 def test_fault_plots_are_written_in_each_requested_format(tmp_path, formats):
-    study = load("robustness")
+    study = robustness_study
     written = study.plot(_summary(), lambda base: tmp_path / base, formats)
     assert [p.name for p in written] == [f"fault_delay.{f}" for f in formats]
     for p in written:
@@ -88,7 +77,7 @@ def test_fault_plots_are_readable(tmp_path):
     numbers on the log axis, and the failure marked."""
     from matplotlib import image
 
-    study = load("robustness")
+    study = robustness_study
     png, svg = study.plot(_summary(), lambda base: tmp_path / base, ("png", "svg"))
     h, w = image.imread(png).shape[:2]
     assert w >= 1000 and h >= 450, (w, h)
@@ -107,7 +96,7 @@ def _study_folder(tmp_path, prog, rows):
 
 
 def test_the_sampling_report_rewrites_the_figures_in_each_format_from_results_csv_alone(tmp_path):
-    study = load("sampling_period")
+    study = sampling_period_study
     metrics = dict.fromkeys(("final_position_error_true", "settling_time_s", "max_position_error_after_transient",
                              "effort", "sat_time_s", "iae"), 0.0)
     rows = [{**r, **metrics, "lambda": 1.0, "seed": "", "switches": ""} for r in _sampling_rows()]
@@ -122,7 +111,7 @@ def test_the_sampling_report_rewrites_the_figures_in_each_format_from_results_cs
 def test_the_robustness_report_rewrites_its_tables_and_figures_from_results_csv_alone(tmp_path):
     """--report gives the tables the study wrote from its rows in memory, byte for byte, and the
     figures in each requested format."""
-    study = load("robustness")
+    study = robustness_study
     rows = []
     for c in ("exact", "kanayama"):
         rows.append({"fault": "none", "level": 0.0, "seed": 0, "path": "paper", "design": c, "controller": c,
@@ -147,7 +136,7 @@ def test_the_robustness_report_rewrites_its_tables_and_figures_from_results_csv_
 
 
 def test_a_study_refuses_a_bad_figure_format_in_one_line(tmp_path, capsys):
-    study = load("robustness")
+    study = robustness_study
     with pytest.raises(SystemExit) as stop:
         study.main(["--out", str(tmp_path / "x"), "--report", "--figure-format", "png,gif"])
     assert stop.value.code == 2

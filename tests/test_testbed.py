@@ -175,14 +175,8 @@ def test_metrics_json_round_trips(paper_run):
 
 
 def test_the_experiment_script_is_the_default_run():
-    """experiments/paper.py spells out Section 5.2; it must be exactly what `dwmr run paper` runs."""
-    import importlib.util
-    from pathlib import Path
-
-    script = Path(__file__).resolve().parents[1] / "experiments" / "paper.py"
-    spec = importlib.util.spec_from_file_location("paper_experiment", script)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    """The paper study (dwmr/studies/paper.py) spells out Section 5.2; it must be exactly what `dwmr run paper` runs."""
+    from dwmr.studies import paper as module
     from dataclasses import replace
 
     from dwmr.runs.spec import build

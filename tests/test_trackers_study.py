@@ -1,30 +1,20 @@
-"""The trackers study (experiments/trackers.py) end to end on its quick grid: what its rows must show
+"""The trackers study (dwmr/studies/trackers.py) end to end on its quick grid: what its rows must show
 on the kinematic plant, where the maths is exact, and that its table is the CSV's numbers."""
 import csv
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import pytest
 
-STUDY = Path(__file__).resolve().parents[1] / "experiments" / "trackers.py"
+from dwmr.studies import trackers as trackers_study
+
 ROUND_OFF = 1e-12  # m: a few hundred samples of double-precision arithmetic on poses of about 1 m
-
-
-def load_study():
-    spec = importlib.util.spec_from_file_location("trackers_study", STUDY)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.mark.slow
 def test_quick_trackers_study(tmp_path):
     """On an ensemble of two: the round-off checks on member 0 (the runs as specified; member 1
     starts 1e-9 off), the table's cells the median and range of both."""
-    study = load_study()
+    study = trackers_study
     assert study.main(["--out", str(tmp_path), "--quick", "--workers", "1", "--ensemble", "2"]) == 0
     with open(tmp_path / "results.csv") as fh:
         rows = list(csv.DictReader(fh))

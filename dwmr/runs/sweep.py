@@ -33,7 +33,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from dwmr.runs import folders, rundir
-from dwmr.runs.ensemble import DEFAULT_MEMBERS, check_members
+from dwmr.runs.ensemble import check_members
 from dwmr.logs.metrics import FIGURES
 from dwmr.versions import as_text
 from dwmr.runs.registry import label
@@ -369,15 +369,6 @@ def atomic_write(path: Path):
 
 
 STUDY_MARKER = ".dwmr-study.json"
-
-
-def ensemble_argument(parser) -> None:
-    """A study's --ensemble N: every run as N members of its round-off ensemble (dwmr.runs.ensemble)."""
-    from dwmr.validation import count
-
-    parser.add_argument("--ensemble", type=count(1, "runs", maximum=1000), default=DEFAULT_MEMBERS, metavar="N",
-                        help=f"run every cell as N members of its round-off ensemble (initial pose offsets of about "
-                             f"1e-9) and give its median and spread (default {DEFAULT_MEMBERS}; 1: one run a cell)")
 
 
 def study_folder(out: Path, study: str) -> Path:

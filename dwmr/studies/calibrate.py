@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dwmr.studies import arguments
 from dwmr.validation import Parser, count, number_in
 from dwmr.model.calibration import Manoeuvre, OdometryParams, fit, write_calibration
 from dwmr.runs.options import option
@@ -176,7 +177,7 @@ def parser() -> argparse.ArgumentParser:
     p = Parser(prog="dwmr calibrate", description=__doc__.splitlines()[0])
     p.add_argument("--fault", type=option("a field of dwmr.plants.prototype.faults.Faults"), action="append",
                    default=[], metavar="NAME=VALUE", help="a fault of the simulated robot, repeatable (as dwmr run's)")
-    p.add_argument("--out", type=Path, default=Path("runs/calibration"), help="output folder (runs/calibration)")
+    arguments.out(p, Path("runs/calibration"), help="output folder (runs/calibration)")
     p.add_argument("--side", type=number_in(0.5, 20.0, "the square's side, m"), default=4.0,
                    help="UMBmark square side and straight-line length, m (4)")
     p.add_argument("--runs", type=count(1, "runs per direction", maximum=50), default=3,
@@ -186,8 +187,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--T", type=number_in(0.001, 2.0, "sampling period, s"), default=0.5,
                    help="sampling period, s (0.5)")
     p.add_argument("--controller", default="kanayama", help="the tracker that drives the runs (kanayama)")
-    p.add_argument("--workers", type=count(1, "worker processes", maximum=256), default=None,
-                   help="worker processes (all cores)")
+    arguments.workers(p, what="worker processes", help="worker processes (all cores)")
     return p
 
 

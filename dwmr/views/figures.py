@@ -17,7 +17,7 @@ each as .png, .pdf or .svg (FORMATS). Every title names the run (path, plant, co
 faults, initial error); legends sit outside the data. Each figure is a function of the RunLog that
 returns a Matplotlib Figure (Agg, the object API: no pyplot, no display, no global state), saved
 and dropped by `write_figures`, so many runs in one process do not accumulate memory. The studies'
-figures (experiments/) share DESIGN_STYLES and readable_log_axis.
+figures (dwmr/studies/) share DESIGN_STYLES and readable_log_axis.
 """
 from __future__ import annotations
 
