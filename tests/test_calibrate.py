@@ -38,7 +38,7 @@ def paper_error(controller: str, faults: dict, calibration: dict | None) -> floa
     return float(np.max(np.hypot(s["x1_true"] - s["x1_d"], s["x2_true"] - s["x2_d"])))
 
 
-# the targets: radii within 0.01 %, axle within 0.05 %; the paper path with the calibrated
+# the calibration's targets: radii within 0.01 %, axle within 0.05 %; the paper path with the calibrated
 # odometry and the best design within 2 mm (nominal) and 1 cm (1 % radius and 2 % axle faults)
 ROBOTS = {"nominal": ({}, 0.002), "radius 1 % and axle 2 %": ({"radius_right_scale": 1.01, "axle_scale": 1.02}, 0.01)}
 

@@ -67,7 +67,7 @@ def test_levels_follow_the_stribeck_formula():
 def test_breakaway_at_the_static_level(static):
     """A torque ramped at 0.01 N m/s from 80 % of tau_s: the wheel holds still below tau_s and
     breaks away above it. The breakaway torque is the applied torque when the speed first exceeds
-    1e-3 of the Stribeck speed (creep below tau_s is < 1e-5 of it); the issue asks for 5 %; the
+    1e-3 of the Stribeck speed (creep below tau_s is < 1e-5 of it); the target is 5 %; the
     ramp adds 1e-5 N m per tick."""
     motor = MotorParams(static=static)
     m, d = stand(motor)
@@ -101,7 +101,7 @@ def test_a_coulomb_only_joint_breaks_away_at_coulomb():
 
 
 def test_held_below_breakaway_it_neither_creeps_nor_chatters():
-    """Held at 95 % of tau_s for 10 s: the rim moves < 0.1 mm (the issue's bound; a soft friction
+    """Held at 95 % of tau_s for 10 s: the rim moves < 0.1 mm (the target's bound; a soft friction
     constraint with MuJoCo's default impedance creeps about 2.5 mm here) and the speed never
     changes sign (no chatter)."""
     m, d = stand()
@@ -192,7 +192,7 @@ def test_the_plant_writes_the_same_levels_as_the_reference_hook(scales):
 def test_each_gearbox_has_its_own_friction():
     """friction_scale_right / _left scale one gearbox's Coulomb, breakaway and viscous levels:
     the compiled joints carry them, and on the robot at rest the same voltage ramp on both
-    motors breaks the weaker gearbox's wheel away at its own breakaway torque (5 %, the issue's
+    motors breaks the weaker gearbox's wheel away at its own breakaway torque (5 %, the target's
     bound) while the stronger one, with 2 times its breakaway level, still holds. (After that the
     moving chassis drags the held wheel through its contact, so its own breakaway is measured
     on the stand, test_breakaway_at_the_static_level.)"""
@@ -239,7 +239,7 @@ def test_bad_friction_scales_are_rejected_by_name(value):
 
 def test_the_plant_at_rest_does_not_drift():
     """The robot driven 2 s, then told to stand still for 10 s: its axle centre moves < 0.1 mm
-    (the issue's bound) while the inner loop holds whatever torque its integrators have (below
+    (the target's bound) while the inner loop holds whatever torque its integrators have (below
     tau_s). No chatter: the wheels never slip (a slip passes the Stribeck speed; the stuck
     joint's creep is ~2e-5 rad/s) and the voltages change only in the speed window after an
     encoder count changes (creep moves a count every ~10 s), never in a limit cycle."""

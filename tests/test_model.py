@@ -58,7 +58,7 @@ def test_geometry_measured_from_compiled_model(scene):
     # hinge axes along the axle
     np.testing.assert_allclose(d.joint("left_wheel").xaxis, [0, 1, 0], rtol=0, atol=1e-12)
     # total mass: stated 8.2 kg (shell 4.0, battery 2.3, motors 0.7, electronics 0.5,
-    # wheels 0.5, castors 0.2); the issue asks for 8-10 kg
+    # wheels 0.5, castors 0.2); the target is 8-10 kg
     total = m.body_subtreemass[m.body("chassis").id]
     assert total == pytest.approx(8.2, abs=1e-9)
     assert 8.0 <= total <= 10.0

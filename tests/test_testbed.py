@@ -31,7 +31,7 @@ def paper_run(tmp_path_factory):
 def test_paper_run_meets_the_targets(paper_run):
     out, m, rows = paper_run
     assert m["plant"] == "mujoco" and m["failure"] is None and m["samples"] == 142
-    # Targets of the testbed issue: the true position within 1 cm of the reference at every sample
+    # The testbed's targets: the true position within 1 cm of the reference at every sample
     # and |e3| within 0.01 rad. On a perfect plant both are ~1e-14 (test_tracking). What is left:
     # (a) the inner loop's lag at each change of setpoint: the sin^2 bells change u1 by at most
     # 0.2 pi / 40 = 0.016 m/s per sample, and a ~20 ms speed-loop lag loses 0.3 mm of travel per

@@ -115,7 +115,7 @@ def test_extended_system_matches_the_plant_and_dynamic_extension():
 
 def test_printed_gains_violate_assumption_4_1_and_do_not_converge():
     """Section 5.2's gains used literally: roots at -1 and near -1, and a 0.01 rad heading error
-    is amplified and kept oscillating instead of decaying (NOTES.md, erratum)."""
+    is amplified and kept oscillating instead of decaying (docs/paper/errata.md, erratum)."""
     roots_e1 = np.roots([1, PRINTED_GAINS.k1, PRINTED_GAINS.k0])
     roots_e2 = np.roots([1, PRINTED_GAINS.m2, PRINTED_GAINS.m1, PRINTED_GAINS.m0])
     np.testing.assert_allclose(sorted(roots_e1), [-1.0, -0.989], rtol=0, atol=1e-9)

@@ -1,4 +1,4 @@
-"""Baseline controllers of the sampling-period study (issue 5), plug-ins of the same loop.
+"""Every controller: the paper's laws, their robust variants and the baselines, plug-ins of the same loop.
 
 - `euler`: a discrete-time linearizing law designed on the forward-Euler model (refs. Corradini
   et al., Wargui et al. of the paper);
@@ -9,7 +9,7 @@
 All are tuned to the same bandwidth: the paper's dominant e2 poles (0.95, 0.94) at T = 0.5 s
 mapped to continuous time, -0.1026 and -0.1238 rad/s (see `_common`).
 
-The trackers people use (issue 16, `TRACKERS`), each from its published law, with gains scaled to
+The trackers people use (`TRACKERS`), each from its published law, with gains scaled to
 this robot (each module says how):
 - `pure_pursuit`: Coulter's pure pursuit, look-ahead k v + L_fc;
 - `rear_wheel`: Samson's rear-wheel (axle-centre) feedback;

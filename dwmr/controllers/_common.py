@@ -1,6 +1,6 @@
 """Shared pieces of the baseline controllers: the rate mapping, gain checks, reference access.
 
-The baselines are tuned to the paper's bandwidth (issue 5). The paper's closed-loop poles at
+The baselines are tuned to the paper's bandwidth, as the sampling-period study compares them. The paper's closed-loop poles at
 T_paper = 0.5 s map to continuous time by s = ln(z) / T_paper:
   e2 (heading, eqs. 14-15): 0.95, 0.94, 0.1   -> -0.1026, -0.1238, -4.605 rad/s
   e1 (y1, eq. 15):          0.999, 0.99       -> -0.0020, -0.0201 rad/s

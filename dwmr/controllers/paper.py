@@ -2,7 +2,7 @@
 
 Both laws act on the extended system (11); the controller keeps its dynamic extension
 (xi1 = previous heading, xi2 = the angular velocity applied this sample) and holds
-u1 = w1, u2 = xi2 over the sample. Equation 21 is read as in NOTES.md: w2 is the same formula in
+u1 = w1, u2 = xi2 over the sample. Equation 21 is read as in docs/paper/errata.md: w2 is the same formula in
 both laws (equal m gains), so compute it first, then use w~ when xi2 + w2 is within eps of a
 multiple of 2 pi / T (the manifold S-bar of eq. 12) and w otherwise.
 """

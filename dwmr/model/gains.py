@@ -1,7 +1,7 @@
 """Gains of the linear error dynamics (eqs. 15 and 20), specified by their closed-loop poles.
 
 Section 5.2 prints coefficient magnitudes; used with those signs the error dynamics have roots
-near -1 and the loop diverges (NOTES.md). The coefficients here are those of
+near -1 and the loop diverges (docs/paper/errata.md). The coefficients here are those of
 prod(z - p) = z^n + c_{n-1} z^{n-1} + ... + c_0, so e[k+n] + c_{n-1} e[k+n-1] + ... = 0.
 """
 from __future__ import annotations

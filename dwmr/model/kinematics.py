@@ -85,7 +85,7 @@ def step_euler(pose: np.ndarray, u: np.ndarray, T: float) -> np.ndarray:
 def wheel_speeds(u: np.ndarray, r: float, l: float) -> np.ndarray:
     """(omega_r, omega_l) [rad/s] from (u1, u2); l is half the axle length.
 
-    Section 5.1 prints the forward map under this label (erratum, see NOTES.md); the inverse is
+    Section 5.1 prints the forward map under this label (erratum, see docs/paper/errata.md); the inverse is
     omega_r = (u1 + l u2) / r, omega_l = (u1 - l u2) / r.
     """
     u = np.asarray(u, dtype=float)

@@ -2,8 +2,8 @@
 
 Each path is a continuous trajectory (a curve and a smooth speed profile along it). Its poses at
 t = kT are generated with the exact model (eq. 5) from piecewise-constant inputs (u1d, u2d), one
-pair per sample, so the kinematic plant can follow them exactly (NOTES.md, "Outputs and the
-reference"); on lines and circular arcs those inputs are the arc length travelled over each sample
+pair per sample, so the kinematic plant can follow them exactly (docs/paper/errata.md, "Outputs and
+the reference"); on lines and circular arcs those inputs are the arc length travelled over each sample
 divided by T, and the poses are the continuous trajectory's own. `rates` holds the continuous
 trajectory's speed, turn rate and acceleration at the sample instants: what a continuous-time
 law, emulated digitally, reads from its reference. The laws need the desired outputs up to three

@@ -217,7 +217,7 @@ CONTROLLERS.add("dfl", "dwmr.controllers.dfl:DFLController",
 CONTROLLERS.add("kanayama", "dwmr.controllers.kanayama:KanayamaController",
                 "Kanayama et al. 1990, emulated")
 CONTROLLERS.add("exact_robust", "dwmr.controllers.robust:ExactRobust",
-                "laws w and w~ about a moving origin, poles from continuous rates, blended (issue 10)")
+                "laws w and w~ about a moving origin, poles from continuous rates, blended")
 CONTROLLERS.add("exact_point", "dwmr.controllers.point:ExactPoint",
                 "exact-discrete tracking of a point ahead of the axle, solved per sample")
 CONTROLLERS.add("pure_pursuit", "dwmr.controllers.pure_pursuit:PurePursuit",

@@ -71,7 +71,7 @@ DESIGNS: list[Design] = [
              faulted=ff == "held") for ff in ("held", "instantaneous")),
     *(Design(f"kanayama, {ff}", "kanayama", ff, (lambda ff: lambda T, lam: _kanayama(lam, ff))(ff),
              paper={"feedforward": ff}, faulted=ff == "held") for ff in ("held", "instantaneous")),
-    # the trackers people use (issue 16): the path followers with held feed-forward (the reference's
+    # the trackers people use: the path followers with held feed-forward (the reference's
     # mean speed over the sample), the MPC on the exact model with the reference ahead; they have no
     # former gains (their registered defaults are the trackers study's)
     *(Design(name, name, "held", (lambda name: lambda T, lam: {**_tracker(name, T, lam), "feedforward": "held"})(name))

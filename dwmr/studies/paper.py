@@ -15,7 +15,7 @@ from dwmr.runs.ensemble import DEFAULT_MEMBERS
 from dwmr.model.gains import Poles
 from dwmr.runs.spec import RunSpec, execute, summary
 
-# Section 5.2, with the pole signs of NOTES.md: the printed gains are these polynomials' coefficients
+# Section 5.2, with the pole signs of docs/paper/errata.md: the printed gains are these polynomials' coefficients
 SECTION_5_2 = RunSpec(
     path="paper",  # 20 s on a horizontal line, 30 s on a circular arc, 20 s on a vertical line
     plant="mujoco",  # the prototype of Section 5.1: 6.5 cm wheels, 28.8 cm axle, PID + friction compensation

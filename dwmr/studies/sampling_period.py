@@ -21,7 +21,7 @@ mean inputs, what an informed digital implementation uses) or `instantaneous` (t
 naive emulation, in the fault-free scenarios only); the discrete designs (exact, exact_robust,
 exact_point, euler) read the reference poses ahead (`preview`), which carry the held inputs.
 
-Round-off ensembles (dwmr.runs.ensemble, issue 23). Every evaluation run is run as members 0 .. N-1
+Round-off ensembles (dwmr.runs.ensemble). Every evaluation run is run as members 0 .. N-1
 of its round-off ensemble (--ensemble N, default 5; member m >= 1 starts the robot 1e-9 off), and
 a table cell is the median over the cell's runs (its members, and the seeds in the noise scenario)
 with their min-max, marked where the spread exceeds 5 % of the median; one design beats another
@@ -332,7 +332,7 @@ def best_designs(rows: list[dict]) -> tuple[str, list[dict]]:
 
 
 def targets(rows: list[dict], design: str) -> list[tuple[str, bool, str]]:
-    """Issue 10's targets for `design` at matched gains on MuJoCo: (target, holds, the numbers).
+    """The robust designs' targets for `design` at matched gains on MuJoCo: (target, holds, the numbers).
     A target holds on the cells' medians; the numbers also name the cells whose range (min-max
     over members and seeds) crosses the bound, where another round-off would decide it."""
     g = groups(rows)
@@ -382,7 +382,7 @@ def targets(rows: list[dict], design: str) -> list[tuple[str, bool, str]]:
 
 
 def targets_md(rows: list[dict]) -> str:
-    lines = ["# Targets of issue 10 (MuJoCo, matched gains, max true position error)", "", header(rows),
+    lines = ["# Targets of the robust designs (MuJoCo, matched gains, max true position error)", "", header(rows),
              "A target holds where the cells' medians are within it; the numbers name the cells whose range "
              "crosses the bound.", ""]
     for design in ("exact_robust", "exact_point"):

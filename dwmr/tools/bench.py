@@ -11,13 +11,14 @@ reported: other processes on a shared machine only ever slow a run down. The med
 ratios of adjacent pairs is printed beside it, as a check less sensitive to one lucky run.
 
 Then the whole paper run (71 s simulated on MuJoCo) is timed, best of `--paper-repeats`,
-with the time to write its `run.rrd` beside it: the cost of recording, against issue 4's targets
+with the time to write its `run.rrd` beside it: the cost of recording, against the testbed's targets
 (at least 40 times real time; recording well under 10 % on top). Then the same run streamed live
 (`--connect`) to a local `rerun --serve-grpc` the benchmark starts, in alternating pairs with
 the run alone: what streaming adds to the run's wall time (target at most 10 %).
 
-Last, the trackers of issue 16 are timed on MuJoCo at T = 0.1 s on the figure-eight (30 s
-simulated), best of `--paper-repeats`: each controller's own cost per sample (its `act`), and
+Last, the trackers people use (pure pursuit, rear-wheel, LQR, MPC) are timed on MuJoCo at
+T = 0.1 s on the figure-eight (30 s simulated), best of `--paper-repeats`: each controller's own
+cost per sample (its `act`), and
 the whole run's speed against real time (the MPC's target: at least 20 times on one core), by
 the wall clock and by the process's CPU time (the fair figure on a machine shared with others).
 
@@ -255,7 +256,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{r['steps']} steps per run, best of {args.repeats}; plant trace every {args.trace_every} tick(s)")
     print(f"raw mj_step      {r['raw']:10.0f} steps/s   (median {np.median(r['raw_all']):.0f})")
     print(f"full plant       {r['plant']:10.0f} steps/s   (median {np.median(r['plant_all']):.0f})")
-    print(f"ratio plant/raw  {r['ratio']:10.3f}        (target >= 0.77, issue 14; median of adjacent pairs {r['pair_ratio']:.3f})")
+    print(f"ratio plant/raw  {r['ratio']:10.3f}        (target >= 0.77; median of adjacent pairs {r['pair_ratio']:.3f})")
     c = recording_cost(args.paper_repeats)
     print(f"paper run        {c['simulate_s']:10.3f} s        ({c['simulated_s']:.1f} s simulated: "
           f"{c['realtime']:.0f} x real time; target >= 40)")

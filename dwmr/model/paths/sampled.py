@@ -1,5 +1,5 @@
-"""The exact-model reference of any curve under a speed profile (eqs. 5-6, NOTES "Outputs and the
-reference"), generalising the chord/heading construction of the figure-eight.
+"""The exact-model reference of any curve under a speed profile (eqs. 5-6, docs/paper/errata.md, "Outputs and
+the reference"), generalising the chord/heading construction of the figure-eight.
 
 The continuous trajectory is the curve traversed at the profile's speed. Its positions at the
 sample instants, p_k = p(s(kT)), are kept exactly: over sample k the exact model moves on a chord

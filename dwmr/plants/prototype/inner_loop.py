@@ -100,7 +100,7 @@ class InnerLoopParams:
         return self.motor.gear * self.counts_per_rev / TWO_PI
 
     def setpoints(self, u1: float, u2: float) -> tuple[float, float]:
-        """(omega_r, omega_l) from (u1, u2) with the nominal (or calibrated) geometry, NOTES.md:
+        """(omega_r, omega_l) from (u1, u2) with the nominal (or calibrated) geometry, docs/paper/errata.md:
         Section 5.1's matrix is the forward map; this is its inverse, with a radius per wheel:
         omega_r = (u1 + l u2) / r_R, omega_l = (u1 - l u2) / r_L, l = half the separation."""
         r_r, r_l, b = self.geometry  # x / 1.0 / r is x / r: the nominal arithmetic, bit for bit

@@ -13,7 +13,7 @@ is advanced by the exact discrete model (eq. 5) for that arc:
     theta += dtheta
 An arc is exact for an increment travelled at constant (u1, u2). With equal radii dtheta is
 computed from integer counts, so it is 0 exactly when d_right == d_left (a straight increment):
-the branch on dtheta == 0 is exact, not a tolerance (NOTES.md, psi near zero).
+the branch on dtheta == 0 is exact, not a tolerance (docs/paper/errata.md, psi near zero).
 """
 from __future__ import annotations
 
