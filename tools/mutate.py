@@ -165,7 +165,7 @@ MUTANTS = [
            "w_l = (u[:, 0] - 0.5 * bo * u[:, 1]) / ro_r",
            "UMBmark model: the left wheel's speed through the right wheel's radius"),
     # run folders
-    Mutant("R1", "dwmr/runs/rundir.py",
+    Mutant("R1", "dwmr/runs/folders.py",
            'if who.get("host") != socket.gethostname() or not isinstance(pid, int) or pid <= 0:',
            "if not isinstance(pid, int) or pid <= 0:",
            "temporary's owner check: the pid alone, a writer on another host taken for dead and its temporary removed"),
