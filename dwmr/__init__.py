@@ -13,3 +13,29 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 # (Mesa's software renderer); glfw, MuJoCo's default, needs a display. A user's own setting wins.
 if __import__("sys").platform.startswith("linux"):
     os.environ.setdefault("MUJOCO_GL", "egl")
+
+# The names a user's own parts and scripts need, importable from dwmr itself (`from dwmr import
+# Controller, RunSpec`); each module is imported on first use, so `import dwmr` stays light (no
+# MuJoCo, Rerun or matplotlib).
+_FACE = {
+    "Action": "dwmr.controllers.base", "ControlFailure": "dwmr.controllers.base", "Controller": "dwmr.controllers.base",
+    "Hold": "dwmr.plants.base", "Plant": "dwmr.plants.base", "PlantFailure": "dwmr.plants.base",
+    "Reference": "dwmr.model.references",
+    "CONTROLLERS": "dwmr.runs.registry", "PATHS": "dwmr.runs.registry", "PLANTS": "dwmr.runs.registry",
+    "RunSpec": "dwmr.runs.spec", "execute": "dwmr.runs.spec", "simulate": "dwmr.runs.spec",
+}
+__all__ = list(_FACE)
+
+
+def __getattr__(name: str):
+    if name not in _FACE:
+        raise AttributeError(f"module 'dwmr' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(_FACE[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_FACE})

@@ -130,3 +130,19 @@ def test_the_check_finds_a_wrong_import(tmp_path):
                                               ("dwmr", "commands"), ("dwmr.validation", "base")])
 def test_layer_names(module, expected):
     assert layer(module)[0] == expected
+
+
+def test_the_package_face_is_light_and_names_the_parts():
+    """`import dwmr` imports neither MuJoCo nor Rerun nor matplotlib; its names are the modules' own."""
+    import subprocess
+    import sys
+
+    code = ("import sys, dwmr; heavy = lambda: [m for m in ('mujoco', 'rerun', 'matplotlib') if m in sys.modules]; "
+            "assert heavy() == [], heavy(); "
+            "from dwmr.controllers.base import Controller; from dwmr.runs.spec import RunSpec; "
+            "from dwmr.runs.registry import CONTROLLERS; from dwmr.plants.base import Plant; "
+            "assert (dwmr.Controller, dwmr.RunSpec, dwmr.CONTROLLERS, dwmr.Plant) == (Controller, RunSpec, CONTROLLERS, Plant); "
+            "assert set(dwmr.__all__) <= set(dir(dwmr)); print(heavy())")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[]"  # the face's modules do not import them either
