@@ -1,4 +1,6 @@
-"""Every controller: the paper's laws, their robust variants and the baselines, plug-ins of the same loop.
+"""Every controller, plug-ins of the same loop: the interface (`base`), the paper's commuted
+exact design (`paper`, laws w and w~), its robust variants (`robust`: exact_robust; `point`:
+exact_point), and the baselines the studies compare them with:
 
 - `euler`: a discrete-time linearizing law designed on the forward-Euler model (refs. Corradini
   et al., Wargui et al. of the paper);

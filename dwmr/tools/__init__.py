@@ -1,0 +1,1 @@
+"""The benchmark commands, `dwmr bench` and `dwmr throughput`."""
