@@ -6,4 +6,5 @@ The study is dwmr.studies.path_tracks.
 """
 from dwmr.studies.path_tracks import main
 
-raise SystemExit(main())
+if __name__ == "__main__":  # not in a worker process, which imports this file as __mp_main__
+    raise SystemExit(main())

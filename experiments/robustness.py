@@ -8,4 +8,5 @@ The study is dwmr.studies.robustness.
 """
 from dwmr.studies.robustness import main
 
-raise SystemExit(main())
+if __name__ == "__main__":  # not in a worker process, which imports this file as __mp_main__
+    raise SystemExit(main())
