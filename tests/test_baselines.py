@@ -15,7 +15,9 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from dwmr.controllers import DFLController, EulerController, KanayamaController
+from dwmr.controllers.dfl import DFLController
+from dwmr.controllers.euler import EulerController
+from dwmr.controllers.kanayama import KanayamaController
 from dwmr.controllers.dfl import KD, KP
 from dwmr.controllers.euler import default_poles
 from dwmr.controllers.kanayama import KTHETA, KX, KY

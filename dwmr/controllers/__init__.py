@@ -20,12 +20,4 @@ this robot (each module says how):
 The first three are path followers with one speed law and one local projection (`_follower`,
 `_path`). Each is registered by name in `dwmr.runs.registry.CONTROLLERS`; its gains are its options.
 """
-from __future__ import annotations
-
-from dwmr.controllers.dfl import DFLController
-from dwmr.controllers.euler import EulerController
-from dwmr.controllers.kanayama import KanayamaController
-
 TRACKERS = ("pure_pursuit", "rear_wheel", "lqr", "mpc")
-
-__all__ = ["DFLController", "EulerController", "KanayamaController", "TRACKERS"]
