@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from dwmr.calibrate import calibrate, main as calibrate_main
-from dwmr.calibration import read_calibration
+from dwmr.studies.calibrate import calibrate, main as calibrate_main
+from dwmr.model.calibration import read_calibration
 from dwmr.cli import main as dwmr_main
-from dwmr.spec import RunSpec, simulate
+from dwmr.runs.spec import RunSpec, simulate
 
 
 def effective_geometry(faults: dict) -> np.ndarray:
@@ -38,7 +38,7 @@ def paper_error(controller: str, faults: dict, calibration: dict | None) -> floa
     return float(np.max(np.hypot(s["x1_true"] - s["x1_d"], s["x2_true"] - s["x2_d"])))
 
 
-# the targets: radii within 0.01 %, axle within 0.05 %; the paper path with the calibrated
+# the calibration's targets: radii within 0.01 %, axle within 0.05 %; the paper path with the calibrated
 # odometry and the best design within 2 mm (nominal) and 1 cm (1 % radius and 2 % axle faults)
 ROBOTS = {"nominal": ({}, 0.002), "radius 1 % and axle 2 %": ({"radius_right_scale": 1.01, "axle_scale": 1.02}, 0.01)}
 
@@ -56,7 +56,7 @@ def test_calibration_finds_the_effective_geometry_and_removes_the_error_floor(tm
     # (~0.1 mm): calibration finds what the MJCF's nominal 65 mm does not say
     geometric = 0.065 * np.array([faults.get("radius_right_scale", 1.0), 1.0])
     assert np.all((fitted[:2] < geometric) & (fitted[:2] > geometric * (1 - 2e-3)))
-    # the best design of the paper path on calibrated odometry (the linear MPC, dwmr/baselines/mpc.py)
+    # the best design of the paper path on calibrated odometry (the linear MPC, dwmr/controllers/mpc.py)
     calibration = history[-1].fitted.as_dict()
     assert paper_error("mpc", faults, calibration) <= target
     if faults:  # without calibration the same robot misses by decimetres

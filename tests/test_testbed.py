@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import rerun as rr
 
-from dwmr.kinematics import step_exact, wheel_speeds
-from dwmr.recording import SIGNALS
-from dwmr.references import make_reference
-from dwmr.spec import RunSpec, execute
+from dwmr.model.kinematics import step_exact, wheel_speeds
+from dwmr.views.recording import SIGNALS
+from dwmr.runs.registry import make_reference
+from dwmr.runs.spec import RunSpec, execute
 from rrdtools import seconds, temporal
 
 
@@ -31,7 +31,7 @@ def paper_run(tmp_path_factory):
 def test_paper_run_meets_the_targets(paper_run):
     out, m, rows = paper_run
     assert m["plant"] == "mujoco" and m["failure"] is None and m["samples"] == 142
-    # Targets of the testbed issue: the true position within 1 cm of the reference at every sample
+    # The testbed's targets: the true position within 1 cm of the reference at every sample
     # and |e3| within 0.01 rad. On a perfect plant both are ~1e-14 (test_tracking). What is left:
     # (a) the inner loop's lag at each change of setpoint: the sin^2 bells change u1 by at most
     # 0.2 pi / 40 = 0.016 m/s per sample, and a ~20 ms speed-loop lag loses 0.3 mm of travel per
@@ -84,7 +84,7 @@ def test_the_laws_commute_where_the_reference_says_sample_by_sample(paper_run):
 @pytest.fixture(scope="module")
 def ideal_friction_run(tmp_path_factory):
     """The paper run with the friction idealised (Coulomb-only gearboxes, exact compensation)."""
-    from dwmr.prototype.faults import IDEALISED_FRICTION
+    from dwmr.plants.prototype.faults import IDEALISED_FRICTION
 
     out = tmp_path_factory.mktemp("paper-ideal") / "run"
     metrics = execute(RunSpec(plant_options={"faults": dict(IDEALISED_FRICTION)}), out, rrd=False, figures=False)
@@ -175,17 +175,11 @@ def test_metrics_json_round_trips(paper_run):
 
 
 def test_the_experiment_script_is_the_default_run():
-    """experiments/paper.py spells out Section 5.2; it must be exactly what `dwmr run paper` runs."""
-    import importlib.util
-    from pathlib import Path
-
-    script = Path(__file__).resolve().parents[1] / "experiments" / "paper.py"
-    spec = importlib.util.spec_from_file_location("paper_experiment", script)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    """The paper study (dwmr/studies/paper.py) spells out Section 5.2; it must be exactly what `dwmr run paper` runs."""
+    from dwmr.studies import paper as module
     from dataclasses import replace
 
-    from dwmr.spec import build
+    from dwmr.runs.spec import build
 
     paper, default = module.SECTION_5_2, RunSpec()
     assert build(paper)[0].describe() == build(default)[0].describe()  # its eps and poles are the defaults
@@ -197,10 +191,10 @@ def test_printed_gains_diverge_on_the_prototype():
     """Section 5.2's gains used literally (all positive, roots at -1 and near -1): on the MuJoCo
     prototype, whose inner loop never follows a command exactly, the paper run diverges (xi2
     grows without bound until the state reaches S~), where the signed gains stay within 1 cm."""
-    from dwmr.gains import PRINTED_GAINS
-    from dwmr.laws import CommutedController
-    from dwmr.loop import run
-    from dwmr.spec import build
+    from dwmr.model.gains import PRINTED_GAINS
+    from dwmr.controllers.paper import CommutedController
+    from dwmr.runs.loop import run
+    from dwmr.runs.spec import build
 
     _, plant, reference = build(RunSpec())
     log = run(CommutedController(0.5, gains=PRINTED_GAINS), plant, reference)

@@ -1,0 +1,100 @@
+"""Kinematics of the two-wheel differential-drive robot: eq. 1, its exact discretisation
+(eqs. 5-6), the forward-Euler approximation, and the wheel-speed relations of Section 5.1.
+
+Poses are (x1, x2, theta0) in the last axis, inputs (u1, u2). The heading theta0 is never
+wrapped: it is an output of the controller (eq. 9) and must stay continuous.
+"""
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
+
+
+def psi(u2: np.ndarray | float, T: float) -> np.ndarray:
+    """psi(u2) = sin(T u2 / 2) / u2 of eq. 6, with psi(0) = T / 2 (Remark 2.1).
+
+    Written as (T/2) sinc(T u2 / (2 pi)) so that it is exact and smooth through u2 = 0:
+    numpy's sinc uses the series near 0 instead of dividing two tiny numbers.
+    """
+    return 0.5 * T * np.sinc(0.5 * T * np.asarray(u2, dtype=float) / np.pi)
+
+
+def check_period(T: float) -> float:
+    """T as a float; ValueError unless it is a finite number > 0 (a sampling period, s). numpy
+    scalars and 0-d arrays are numbers; bools are not."""
+    value = T.item() if isinstance(T, np.ndarray) and T.ndim == 0 else T
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) or not (
+            math.isfinite(value) and value > 0):
+        raise ValueError(f"T must be a finite period > 0 s, got {T!r}")
+    return float(value)
+
+
+def _pose_and_input(pose, u) -> tuple[np.ndarray, np.ndarray]:
+    """pose (..., 3) and u (..., 2) as float arrays; ValueError for another last axis, shapes that
+    do not broadcast, or a value that is not finite (nan would be carried forward silently)."""
+    arrays = []
+    for name, value, n in (("pose", pose, 3), ("u", u, 2)):
+        try:
+            a = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be an array of numbers (..., {n}), got {value!r}") from None
+        if a.ndim == 0 or a.shape[-1] != n:
+            raise ValueError(f"{name} must have {n} components in its last axis (..., {n}), got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} must be finite, got {value!r}")
+        arrays.append(a)
+    try:
+        np.broadcast_shapes(arrays[0].shape[:-1], arrays[1].shape[:-1])
+    except ValueError:
+        raise ValueError(f"pose {arrays[0].shape} and u {arrays[1].shape} do not broadcast together") from None
+    return arrays[0], arrays[1]
+
+
+def step_exact(pose: np.ndarray, u: np.ndarray, T: float) -> np.ndarray:
+    """Pose after holding u for T seconds: the exact discrete model, eq. 6.
+
+    pose (..., 3), u (..., 2), broadcast together; returns (..., 3). ValueError for other shapes
+    or non-finite values.
+    """
+    T = check_period(T)
+    pose, u = _pose_and_input(pose, u)
+    u1, u2 = u[..., 0], u[..., 1]
+    theta = pose[..., 2]
+    gamma = theta + 0.5 * T * u2
+    chord = 2.0 * u1 * psi(u2, T)
+    return np.stack(
+        [pose[..., 0] + chord * np.cos(gamma), pose[..., 1] + chord * np.sin(gamma), theta + T * u2],
+        axis=-1,
+    )
+
+
+def step_euler(pose: np.ndarray, u: np.ndarray, T: float) -> np.ndarray:
+    """Pose after T seconds by forward Euler on eq. 1 (the approximate model); checked as step_exact."""
+    T = check_period(T)
+    pose, u = _pose_and_input(pose, u)
+    u1, u2 = u[..., 0], u[..., 1]
+    theta = pose[..., 2]
+    return np.stack(
+        [pose[..., 0] + T * u1 * np.cos(theta), pose[..., 1] + T * u1 * np.sin(theta), theta + T * u2],
+        axis=-1,
+    )
+
+
+def wheel_speeds(u: np.ndarray, r: float, l: float) -> np.ndarray:
+    """(omega_r, omega_l) [rad/s] from (u1, u2); l is half the axle length.
+
+    Section 5.1 prints the forward map under this label (erratum, see docs/paper/errata.md); the inverse is
+    omega_r = (u1 + l u2) / r, omega_l = (u1 - l u2) / r.
+    """
+    u = np.asarray(u, dtype=float)
+    u1, u2 = u[..., 0], u[..., 1]
+    return np.stack([(u1 + l * u2) / r, (u1 - l * u2) / r], axis=-1)
+
+
+def body_velocities(omega: np.ndarray, r: float, l: float) -> np.ndarray:
+    """(u1, u2) from wheel speeds (omega_r, omega_l): u1 = r(wr + wl)/2, u2 = r(wr - wl)/(2l)."""
+    omega = np.asarray(omega, dtype=float)
+    wr, wl = omega[..., 0], omega[..., 1]
+    return np.stack([0.5 * r * (wr + wl), 0.5 * r * (wr - wl) / l], axis=-1)
