@@ -250,7 +250,7 @@ def test_the_rules_see_every_block_kind() -> None:
     """A fenced block of another language is data shown, not an example: the pages use only
     these (a new language would need a rule here before its examples can be trusted)."""
     langs = {b.lang for p in PAGES for b in blocks(p)}
-    assert langs <= RUN | {"toml", ""}, langs
+    assert langs <= RUN | {"toml", "text", ""}, langs
 
 
 def test_commands_join_continuations_and_drop_comments() -> None:
