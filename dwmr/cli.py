@@ -15,7 +15,8 @@ from pathlib import Path
 
 from dwmr.validation import Parser, count, number, numbers
 from dwmr.runs.ensemble import DEFAULT_MEMBERS
-from dwmr.runs.options import assign, merge, option
+from dwmr.runs.config import spec_from_arguments
+from dwmr.runs.options import option
 from dwmr.runs.registry import CONTROLLERS, PATHS, PLANTS, label
 from dwmr.runs.spec import RunSpec, execute, summary
 from dwmr.studies import arguments
@@ -134,45 +135,6 @@ def parser(help_wanted: bool = True) -> argparse.ArgumentParser:
     return p
 
 
-def spec_from_arguments(args: argparse.Namespace) -> RunSpec:
-    """The file's RunSpec fields (if any), overridden by those given on the command line."""
-    fields: dict = {}
-    if args.config is not None:
-        from dwmr.runs.config import read_spec_fields
-
-        fields = read_spec_fields(args.config)
-    for name in ("path", "plant", "controller", "T", "init_error", "eps", "printed_gains"):
-        value = getattr(args, name)
-        if value is not None:
-            fields[name] = value
-    for name, assignments in (("controller_options", args.controller_option), ("path_options", args.path_option),
-                              ("plant_options", args.plant_option + [(f"faults.{k}", v) for k, v in args.fault])):
-        given: dict = {}
-        for key, value in assignments:
-            if _lookup(given, key) is not _MISSING:  # never silently the last of two values
-                flag = "--fault" if key.startswith("faults.") and name == "plant_options" else \
-                    "--" + name.replace("_options", "-option")
-                raise ValueError(f"{flag} {key.removeprefix('faults.') if flag == '--fault' else key} "
-                                 f"is given twice ({_lookup(given, key)!r} and {value!r}); give it once")
-            assign(given, key, value)
-        if given:
-            fields[name] = merge(fields.get(name) or {}, given)
-    if args.calibration is not None:
-        from dwmr.model.calibration import read_calibration
-
-        fields["calibration"] = read_calibration(args.calibration).as_dict()
-    plant = fields.get("plant", "mujoco")
-    if args.fault and "faults" not in (PLANTS.options(plant) or {"faults": None}):
-        raise ValueError(f"--fault: faults are options of the MuJoCo plant, not of --plant {plant}")
-    pole_flags = {k: getattr(args, f"poles_{k}") for k in ("e1", "e2", "et1")}
-    if any(v is not None for v in pole_flags.values()):
-        from dwmr.model.gains import PAPER_POLES
-
-        base = fields.get("poles") or {k: list(getattr(PAPER_POLES, k)) for k in pole_flags}
-        fields["poles"] = {k: list(v) if v is not None else base[k] for k, v in pole_flags.items()}
-    return RunSpec.from_config(fields)
-
-
 def video_options(args: argparse.Namespace):
     """The VideoOptions of --video (None without it; a --video-* option without it is an error)."""
     given = {k: getattr(args, f"video_{k}") for k in ("fps", "size", "views")}
@@ -184,19 +146,6 @@ def video_options(args: argparse.Namespace):
     from dwmr.views.video import VideoOptions
 
     return VideoOptions.parse(**given)
-
-
-_MISSING = object()
-
-
-def _lookup(options: dict, key: str):
-    """options[a][b] for key 'a.b', or _MISSING."""
-    d = options
-    for part in key.split("."):
-        if not isinstance(d, dict) or part not in d:
-            return _MISSING
-        d = d[part]
-    return d
 
 
 class Interrupted(BaseException):

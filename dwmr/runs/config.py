@@ -1,4 +1,6 @@
-"""Experiments from files: a TOML file of RunSpec fields, or a finished run's metrics.json.
+"""Where a RunSpec comes from: the command line, a TOML file of RunSpec fields, a finished run's
+metrics.json, a study grid. Every route ends in `RunSpec.from_config(fields)`, the one constructor
+that checks the fields (Python code calls `RunSpec(...)`, which checks the same).
 
     path = "circle"                   # every RunSpec field may be given; the rest are defaults
     plant = "mujoco"
@@ -37,8 +39,10 @@ import json
 import tomllib
 from pathlib import Path
 
-from dwmr.runs.options import assign
-from dwmr.runs.registry import absolute
+import argparse
+
+from dwmr.runs.options import assign, merge
+from dwmr.runs.registry import PLANTS, absolute
 
 
 def read_spec_fields(path: Path) -> dict:
@@ -106,3 +110,56 @@ def relative_to(fields: dict, folder: Path) -> dict:
     """FILE.py:NAME parts named relative to the config file's folder, made absolute."""
     return {k: absolute(v, folder) if k in ("path", "plant", "controller") and isinstance(v, str) else v
             for k, v in fields.items()}
+
+
+def spec_from_arguments(args: argparse.Namespace) -> RunSpec:
+    """`dwmr run`'s RunSpec: the --config file's fields (if any), overridden by those given on the
+    command line (an option key given twice is an error, never silently the last)."""
+    from dwmr.runs.spec import RunSpec
+
+    fields: dict = {}
+    if args.config is not None:
+        fields = read_spec_fields(args.config)
+    for name in ("path", "plant", "controller", "T", "init_error", "eps", "printed_gains"):
+        value = getattr(args, name)
+        if value is not None:
+            fields[name] = value
+    for name, assignments in (("controller_options", args.controller_option), ("path_options", args.path_option),
+                              ("plant_options", args.plant_option + [(f"faults.{k}", v) for k, v in args.fault])):
+        given: dict = {}
+        for key, value in assignments:
+            if _lookup(given, key) is not _MISSING:  # never silently the last of two values
+                flag = "--fault" if key.startswith("faults.") and name == "plant_options" else \
+                    "--" + name.replace("_options", "-option")
+                raise ValueError(f"{flag} {key.removeprefix('faults.') if flag == '--fault' else key} "
+                                 f"is given twice ({_lookup(given, key)!r} and {value!r}); give it once")
+            assign(given, key, value)
+        if given:
+            fields[name] = merge(fields.get(name) or {}, given)
+    if args.calibration is not None:
+        from dwmr.model.calibration import read_calibration
+
+        fields["calibration"] = read_calibration(args.calibration).as_dict()
+    plant = fields.get("plant", "mujoco")
+    if args.fault and "faults" not in (PLANTS.options(plant) or {"faults": None}):
+        raise ValueError(f"--fault: faults are options of the MuJoCo plant, not of --plant {plant}")
+    pole_flags = {k: getattr(args, f"poles_{k}") for k in ("e1", "e2", "et1")}
+    if any(v is not None for v in pole_flags.values()):
+        from dwmr.model.gains import PAPER_POLES
+
+        base = fields.get("poles") or {k: list(getattr(PAPER_POLES, k)) for k in pole_flags}
+        fields["poles"] = {k: list(v) if v is not None else base[k] for k, v in pole_flags.items()}
+    return RunSpec.from_config(fields)
+
+
+_MISSING = object()
+
+
+def _lookup(options: dict, key: str):
+    """options[a][b] for key 'a.b', or _MISSING."""
+    d = options
+    for part in key.split("."):
+        if not isinstance(d, dict) or part not in d:
+            return _MISSING
+        d = d[part]
+    return d
