@@ -108,6 +108,9 @@ def parser(help_wanted: bool = True) -> argparse.ArgumentParser:
     r.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
     r.add_argument("--figure-format", default="png", metavar="FORMATS",
                    help="the figures' formats, comma-separated from png, pdf, svg (default: png)")
+    r.add_argument("--figure-style", default="full", metavar="STYLE",
+                   help="full (default: a title naming the run above every figure) or paper (no title, "
+                        "sized for a journal column)")
     v = r.add_argument_group("video (MuJoCo plant; README 'Video')")
     v.add_argument("--video", action="store_true",
                    help="render the MuJoCo scene offscreen after the run: run.mp4 (H.264), and the video in run.rrd")
@@ -211,9 +214,10 @@ def _main(argv: list[str] | None) -> int:
         print(report())
         return 0
     try:
-        from dwmr.views.figures import parse_formats
+        from dwmr.views.figures import parse_formats, parse_style
 
         formats = parse_formats(args.figure_format)
+        parse_style(args.figure_style)
         spec = spec_from_arguments(args)
         if args.connect is not None:
             from dwmr.views.recording import grpc_url
@@ -221,7 +225,7 @@ def _main(argv: list[str] | None) -> int:
             grpc_url(args.connect)  # a malformed URL is refused before the run
         metrics = execute(spec, args.out, rrd=not args.no_rrd, figures=False if args.no_figures else formats,
                           progress=sys.stderr.isatty(), video=video_options(args), spawn=args.spawn,
-                          connect=args.connect, ensemble=args.ensemble)
+                          connect=args.connect, ensemble=args.ensemble, figure_style=args.figure_style)
     except ValueError as exc:
         print(f"dwmr: error: {exc}", file=sys.stderr)
         return 2

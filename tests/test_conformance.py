@@ -135,3 +135,31 @@ def test_the_loop_holds_a_controller_to_its_declared_columns():
             continue
         with pytest.raises(ValueError, match=match):
             run(ctl, KinematicPlant(T), ref)
+
+
+@pytest.mark.parametrize("controller", list(CONTROLLERS))
+def test_every_built_in_controller_gives_each_numeric_column_a_unit(controller):
+    """The figures label a controller's columns from its `units`: every built-in declares one for
+    each of its columns, and the run records them in config.controller.units."""
+    from dwmr.runs.loop import run
+    from dwmr.plants.base import KinematicPlant
+
+    ctl = CONTROLLERS.create(controller, T, {})
+    assert set(getattr(ctl, "units", {})) == set(ctl.columns), controller
+    log = run(ctl, KinematicPlant(T), make_reference("circle", T))
+    assert log.part("controller", "units") == ctl.units
+
+
+def test_the_loop_holds_a_controller_to_its_units():
+    from dwmr.runs.loop import run
+    from dwmr.plants.base import KinematicPlant
+
+    ref = make_reference("circle", T)
+    for units, match in [({"b": "m"}, "names columns it does not declare: b"), (["m"], "must be a dict"),
+                         ({"a": 1.0}, "must be a dict")]:
+        ctl = _Declares(T)
+        ctl.units = units
+        with pytest.raises(ValueError, match=match):
+            run(ctl, KinematicPlant(T), ref)
+    ctl = _Declares(T)
+    assert "units" not in run(ctl, KinematicPlant(T), ref).config["controller"]  # none declared: none recorded

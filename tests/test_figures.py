@@ -292,3 +292,36 @@ def test_each_time_series_panel_draws_its_column_in_the_axis_unit(synthetic_log,
         curve = ax.get_lines()[0]
         expected = _axis_unit(ax) * np.asarray(s[c], dtype=float)
         np.testing.assert_allclose(_drawn(curve, t), expected, rtol=1e-15, atol=0)
+
+
+def test_the_paper_style_drops_the_titles_and_fits_a_column(tmp_path, synthetic_log):
+    """--figure-style paper: no title naming the run (a caption does that), every figure 3.5 in
+    wide; the full style keeps the title and its 8 in width."""
+    from dwmr.views import figures
+
+    for name, draw, applies in figures.FIGURES:
+        if not applies(synthetic_log):
+            continue
+        full, paper = draw(synthetic_log, figures.STYLES["full"]), draw(synthetic_log, figures.STYLES["paper"])
+        assert full.get_suptitle() and not paper.get_suptitle(), name
+        assert paper.get_size_inches()[0] == pytest.approx(3.5, abs=1e-9, rel=0), name
+        assert full.get_size_inches()[0] >= 7.0, name
+    with pytest.raises(ValueError, match="--figure-style takes one of full, paper"):
+        figures.parse_style("poster")
+
+
+def test_a_controllers_columns_are_labelled_with_its_units(kinematic_log):
+    """The controller figure's axes carry the units a controller declares (config.controller.units),
+    and say so where it declares none; the paper's columns keep their typeset names."""
+    import dataclasses
+
+    from dwmr.views import figures
+
+    n = kinematic_log.samples
+    log = dataclasses.replace(kinematic_log, signals={**kinematic_log.signals, "gap": np.zeros(n), "slack": np.ones(n)},
+                              controller_columns=(*kinematic_log.controller_columns, "gap", "slack"),
+                              config={**kinematic_log.config,
+                                      "controller": {**kinematic_log.config["controller"], "units": {"gap": "m"}}})
+    labels = [ax.get_ylabel() for ax in figures.controller_signals(log).axes]
+    assert "gap [m]" in labels and "slack (no unit declared)" in labels, labels
+    assert figures.COLUMN_LABELS["w1"][0] in labels

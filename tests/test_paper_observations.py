@@ -77,3 +77,25 @@ def test_e3_stays_near_zero(runs):
     """Fig. 9: |e3| within 0.01 rad (the testbed's target) over the whole run, with stiction."""
     obs, _, _ = runs
     assert obs["max_abs_e3"] <= 0.01
+
+
+def test_fig8s_1_khz_chatter_is_one_encoder_count_through_kp(runs):
+    """Fig. 8 explains its 1 kHz chatter as the PID's answer to one encoder count in its speed
+    window (views.figures.encoder_chatter). On the paper run the voltage's tick-to-tick jumps of that
+    order are that step: within the integrator's own change over one tick at that error
+    (ki dt x one count's speed), and on both motors."""
+    from dwmr.views.figures import encoder_chatter
+
+    _, _, log = runs
+    chatter = encoder_chatter(log)
+    loop = log.part("plant", "inner_loop")
+    count = 2 * np.pi / (loop["counts_per_rev"] * loop["motor"]["gear"])  # rad of wheel per count
+    speed = count / (loop["speed_window"] * log.part("plant", "timestep"))
+    assert chatter["volts"] == pytest.approx(loop["kp"] * speed, rel=1e-12, abs=0)
+    trace = np.asarray(log.trace)
+    for col in ("v_r", "v_l"):
+        jumps = np.abs(np.diff(trace[:, log.trace_columns.index(col)]))
+        near = jumps[(jumps > 0.5 * chatter["volts"]) & (jumps < 2 * chatter["volts"])]
+        assert len(near) > 1000  # the chatter is everywhere, not a few events
+        bound = loop["ki"] * log.part("plant", "timestep") * speed
+        assert abs(np.median(near) - chatter["volts"]) <= bound, (col, np.median(near), chatter["volts"], bound)

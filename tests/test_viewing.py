@@ -146,6 +146,9 @@ def test_a_mujoco_run_records_its_robot_in_3d(tmp_path):
 
 # -- figures fit for a paper ---------------------------------------------------------------------
 
+from matplotlib import image  # noqa: E402
+
+from dwmr.views import figures  # noqa: E402
 from dwmr.views.figures import FIGURES, parse_formats, reference_arcs, write_figures  # noqa: E402
 
 MAGIC = {"png": b"\x89PNG\r\n\x1a\n", "pdf": b"%PDF-", "svg": b"<?xml"}
@@ -183,6 +186,11 @@ def test_the_cli_refuses_a_bad_figure_format_with_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("dwmr: error: --figure-format") and "'png,gif'" in err
     assert not (tmp_path / "run").exists()
+    assert main(["run", "circle", "--plant", "kinematic", "--figure-style", "poster",
+                 "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert err == "dwmr: error: --figure-style takes one of full, paper, got 'poster'\n"
+    assert not (tmp_path / "run").exists()
 
 
 @pytest.mark.slow
@@ -194,6 +202,10 @@ def test_the_cli_writes_the_requested_formats(tmp_path):
                  "--out", str(out)]) == 0
     assert (out / "fig9_errors.svg").exists() and (out / "fig5_path.pdf").exists()
     assert not list(out.glob("*.png"))
+    paper = tmp_path / "paper"
+    assert main(["run", "circle", "--plant", "kinematic", "--no-rrd", "--figure-style", "paper",
+                 "--out", str(paper)]) == 0
+    assert image.imread(paper / "fig9_errors.png").shape[1] == round(3.5 * figures.DPI)  # a column wide
 
 
 def test_the_reference_is_drawn_as_its_exact_arcs(synthetic_log):

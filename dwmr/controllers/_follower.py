@@ -50,6 +50,7 @@ class PathFollower:
 
     name = "path_follower"
     columns: tuple[str, ...] = ("s", "s_d", "lateral", "heading_error", "kappa")
+    units = {"s": "m", "s_d": "m", "lateral": "m", "heading_error": "rad", "kappa": "1/m"}
 
     def __init__(self, T: float, k_s: float = K_S, feedforward: str = "instantaneous"):
         self.T = check_period(T)

@@ -20,7 +20,10 @@ The schema of `signals.csv` (one row per sample k) is:
   v_l, omega_r, omega_l, sat`);
 - the controller's columns: exactly the names in its `columns` attribute, which every
   `Action.columns` carries (same names, every sample), placed after the measured pose. Values
-  are finite numbers, or strings (a mode's name, e.g. the paper's `law`).
+  are finite numbers, or strings (a mode's name, e.g. the paper's `law`). An optional `units`
+  attribute maps each of them to its unit (`{"ahead": "m"}`; "" for a pure number): the figures'
+  axes and metrics.json's `config.controller.units` carry it; a column without one is labelled
+  "no unit declared".
 
 Metrics, figures and the recording use the generic columns and whatever a controller
 declares; the paper's outputs appear only when its columns do: `law` (`w` / `w_tilde`) gives

@@ -55,6 +55,7 @@ class DFLController:
 
     name = "dfl"
     columns = ("accel",)  # m/s^2: the input a of the integrator on the forward speed
+    units = {"accel": "m/s^2"}
 
     def __init__(self, T: float, kp: float = KP, kd: float = KD, xi_min: float = 1e-3,
                  feedforward: str = "instantaneous"):

@@ -68,6 +68,7 @@ class EulerController:
 
     name = "euler"
     columns = ("u1_next",)  # m/s: the forward speed decided now, held over the next sample
+    units = {"u1_next": "m/s"}
 
     def __init__(self, T: float, poles: tuple[float, float] | None = None, q_rest: float = 1e-9):
         self.T = check_period(T)

@@ -51,6 +51,7 @@ class KanayamaController:
 
     name = "kanayama"
     columns = ("e_x", "e_y", "e_theta")  # the reference minus the pose, in the robot frame (m, m, rad)
+    units = {"e_x": "m", "e_y": "m", "e_theta": "rad"}
 
     def __init__(self, T: float, kx: float = KX, ky: float = KY, ktheta: float = KTHETA,
                  feedforward: str = "instantaneous"):

@@ -76,6 +76,7 @@ class LQRSteering(PathFollower):
 
     name = "lqr"
     columns = (*PathFollower.columns, "k_e", "k_th")
+    units = {**PathFollower.units, "k_e": "1/(m s)", "k_th": "1/s"}  # omega = v kappa - k_e e - k_th e_th
     design = "discrete LQR on the linearised path error at period T (exact DARE), ZOH; " \
              "speed: reference + k_s along-track error"
 

@@ -128,6 +128,7 @@ class LinearMPC:
 
     name = "mpc"
     columns = ("qp_active", "cost")
+    units = {"qp_active": "bounds", "cost": ""}  # active wheel-speed bounds; the QP's cost, a pure number
 
     def __init__(self, T: float, horizon: int | None = None, q_pos: float = Q_POS, q_th: float = Q_TH,
                  r_v: float = R_V, r_w: float = R_W, wheel_speed_max: float = WHEEL_SPEED_MAX):

@@ -36,6 +36,7 @@ class CommutedController:
 
     name = "exact"
     columns = ("xi1", "xi2", "w1", "w2", "law", "dist")
+    units = {"xi1": "rad", "xi2": "rad/s", "w1": "m/s", "w2": "rad/s", "law": "", "dist": "rad/s"}
 
     def __init__(self, T: float, poles: Poles = PAPER_POLES, eps: float = 0.05, mode: str = "commuted",
                  gains: Gains | None = None):

@@ -52,6 +52,7 @@ class ExactPoint:
 
     name = "exact_point"
     columns = ("eP1", "eP2")  # the point's error P - P_d at sample k, m
+    units = {"eP1": "m", "eP2": "m"}
 
     def __init__(self, T: float, b: float = 0.1, lam: float = 1.0):
         self.T = check_period(T)

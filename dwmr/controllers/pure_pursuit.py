@@ -57,6 +57,7 @@ class PurePursuit(PathFollower):
 
     name = "pure_pursuit"
     columns = (*PathFollower.columns, "lookahead", "goal_x", "goal_y", "curvature_cmd")
+    units = {**PathFollower.units, "lookahead": "m", "goal_x": "m", "goal_y": "m", "curvature_cmd": "1/m"}
     design = "pure pursuit (Coulter 1992), ZOH; speed: reference + k_s along-track error"
 
     def __init__(self, T: float, k: float = K_LOOKAHEAD, Lfc: float = L_FC, k_s: float = K_S,

@@ -54,6 +54,7 @@ class RearWheelFeedback(PathFollower):
 
     name = "rear_wheel"
     columns = (*PathFollower.columns, "lyapunov")
+    units = {**PathFollower.units, "lyapunov": "m^2"}  # V = e^2 / 2 + e_th^2 / (2 k_e), k_e in 1/m^2
     design = "rear-wheel feedback (Samson 1992; Paden et al. 2016), ZOH; speed: reference + k_s along-track error"
 
     def __init__(self, T: float, k_th: float = K_TH, k_e: float = K_E, k_s: float = K_S,

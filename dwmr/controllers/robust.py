@@ -115,6 +115,9 @@ def robust_poles(T: float, pole_map: str = "rates", lambda_e2: tuple[float, floa
                  et1=(math.exp(-lt1 * T),))
 
 
+UNITS = {"xi1": "rad", "xi2": "rad/s", "w1": "m/s", "w2": "rad/s", "law": "", "dist": "rad/s", "lam": ""}
+
+
 class ExactRobust:
     """Laws w and w~ about a moving origin, poles from continuous rates, blended (module docstring)."""
 
@@ -129,6 +132,7 @@ class ExactRobust:
         # the blend never commutes: it has no `law` (no law counts, switches or Fig. 6), only lam
         self.columns = ("xi1", "xi2", "w1", "w2", "dist", "lam") if combine == "blend" else \
             ("xi1", "xi2", "w1", "w2", "law", "dist", "lam")
+        self.units = {c: UNITS[c] for c in self.columns}
         self.rho = check_positive("rho", rho, "(per sample)")
         self.delta = check_positive("delta", delta, "(per sample)")
         self.pole_map = pole_map

@@ -46,13 +46,15 @@ def run(
     if error.shape != (3,) or not np.all(np.isfinite(error)):
         raise ValueError(f"--init-error must be three finite numbers DX,DY,DTHETA, got {init_error}")
     columns = controller_columns(controller)
+    units = controller_units(controller, columns)
     declared = set(columns)
     name = getattr(controller, "name", type(controller).__name__)
     T = reference.T
 
     def describe() -> dict:
         return {**(config or {}),
-                "controller": {"controller": name, **controller.describe(), "columns": list(columns)},
+                "controller": {"controller": name, **controller.describe(), "columns": list(columns),
+                               **({"units": units} if units else {})},
                 "plant": plant.describe(),
                 "reference": {"path": reference.name, "T": T, "samples": reference.last + 1,
                               "geometry": reference.geometry},
@@ -101,6 +103,20 @@ def controller_columns(controller: Controller) -> tuple[str, ...]:
         raise ValueError(f"controller {getattr(controller, 'name', controller)!r} declares columns {list(columns)}: "
                          f"names must be distinct and not generic ({', '.join(clash) or 'repeated'})")
     return tuple(columns)
+
+
+def controller_units(controller: Controller, columns: tuple[str, ...]) -> dict[str, str]:
+    """The controller's optional `units`, checked: a dict from declared columns to unit strings."""
+    units = getattr(controller, "units", None)
+    if units is None:
+        return {}
+    name = getattr(controller, "name", controller)
+    if not isinstance(units, dict) or not all(isinstance(u, str) for u in units.values()):
+        raise ValueError(f"controller {name!r}: `units` must be a dict of column name -> unit string, got {units!r}")
+    unknown = sorted(set(units) - set(columns))
+    if unknown:
+        raise ValueError(f"controller {name!r}: `units` names columns it does not declare: {', '.join(unknown)}")
+    return dict(units)
 
 
 def step(k: int, action: Action, columns: tuple[str, ...], plant: Plant, reference: Reference,

@@ -216,16 +216,17 @@ def write_signals(path: Path, log: RunLog) -> None:
 
 
 def write_run_dir(out: Path | Claim, log: RunLog, rrd: bool = True, figures: bool | tuple[str, ...] = True,
-                  video=None, ensemble: list[dict] | None = None) -> dict:
+                  video=None, ensemble: list[dict] | None = None, figure_style: str = "full") -> dict:
     """Write the whole run directory and put it at `out` (a path, checked by check_out, or a
     claim taken before the run); returns the metrics. `figures`: False, True (PNG) or the
-    formats to write them in (dwmr.views.figures.FORMATS). `video`: None, or the
+    formats to write them in (dwmr.views.figures.FORMATS), in `figure_style` (its STYLES). `video`: None, or the
     dwmr.views.video.VideoOptions of run.mp4 (then also in run.rrd). `ensemble`: the metrics of the
     other members of this run's round-off ensemble (dwmr.runs.ensemble): ensemble.csv and the
     metrics' `ensemble`."""
     if not isinstance(out, Claim):
         with claim(check_out(out)) as c:
-            return write_run_dir(c, log, rrd=rrd, figures=figures, video=video, ensemble=ensemble)
+            return write_run_dir(c, log, rrd=rrd, figures=figures, video=video, ensemble=ensemble,
+                                 figure_style=figure_style)
     tmp = out.tmp
     if log.samples == 0:  # failed in its first sample: nothing to draw, metrics say why
         rrd = figures = False
@@ -250,7 +251,7 @@ def write_run_dir(out: Path | Claim, log: RunLog, rrd: bool = True, figures: boo
     if figures:
         from dwmr.views.figures import write_figures
 
-        write_figures(tmp, log, ("png",) if figures is True else tuple(figures))
+        write_figures(tmp, log, ("png",) if figures is True else tuple(figures), figure_style)
     write_signals(tmp / "signals.csv", log)
     (tmp / "metrics.json").write_text(dumps(metrics))
     finish(out, log.config.get("spec"), log.config.get("sources"))

@@ -218,9 +218,11 @@ def simulate(spec: RunSpec, progress: bool = False, parts: tuple | None = None,
 
 def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
             figures: bool | tuple[str, ...] = True, progress: bool = False, video=None,
-            spawn: bool = False, connect: str | None = None, ensemble: int = 1) -> dict:
+            spawn: bool = False, connect: str | None = None, ensemble: int = 1, figure_style: str = "full") -> dict:
     """Run `spec` and write its run directory at `out` (default: a new folder under runs/, see
     rundir.default_out); returns the metrics as written, their `run_dir` the folder written.
+    `figures`: False, True (PNG) or the formats; `figure_style`: `full` or `paper`
+    (dwmr.views.figures.STYLES).
     `video`: None, or the dwmr.views.video.VideoOptions of a run.mp4 (MuJoCo plant only).
 
     `spawn` (start a native viewer) or `connect` (a viewer's or gRPC server's URL or port):
@@ -262,7 +264,7 @@ def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
             if live is not None:
                 live.catch_up(log)  # the viewer has the whole run before the files are written
             metrics = rundir.write_run_dir(claimed, log, rrd=rrd, figures=figures, video=video,
-                                           ensemble=others or None)
+                                           ensemble=others or None, figure_style=figure_style)
         if live is not None:  # the metrics as run.rrd shows them (written before its own write time was known)
             live.finish(log, {k: v for k, v in metrics.items() if k != "rrd_write_s"},
                         video=claimed.out / "run.mp4" if metrics.get("video") else None)

@@ -39,6 +39,34 @@ DPI = 120
 FORMATS = ("png", "pdf", "svg")  # --figure-format: raster for a notebook, vector for a paper
 
 
+class Style(NamedTuple):
+    """How the figures are dressed (--figure-style): `full` names the run in a title above every
+    figure (path, plant, controller, T, eps, faults, initial error), for a notebook; `paper` has
+    no title (a paper's caption says what the figure shows) and is sized for a journal column,
+    its type at 7 pt."""
+
+    name: str
+    width: float | None  # inches: each figure scaled to this width (None: as designed, 7-8 in)
+    titles: bool
+    rc: dict
+
+
+STYLES = {
+    "full": Style("full", None, True, {}),
+    "paper": Style("paper", 3.5, False, {"font.size": 7, "axes.labelsize": 7, "axes.titlesize": 7,
+                                         "legend.fontsize": 6, "xtick.labelsize": 6, "ytick.labelsize": 6,
+                                         "lines.linewidth": 0.9, "axes.linewidth": 0.6}),
+}
+FULL = STYLES["full"]
+
+
+def parse_style(text: str) -> Style:
+    """--figure-style: `full` or `paper`; a one-line ValueError otherwise."""
+    if text not in STYLES:
+        raise ValueError(f"--figure-style takes one of {', '.join(STYLES)}, got {text!r}")
+    return STYLES[text]
+
+
 def parse_formats(text: str) -> tuple[str, ...]:
     """`png,pdf,svg` as a tuple of formats in the order given; a one-line ValueError otherwise."""
     parts = [p.strip().lower() for p in str(text).split(",")]
@@ -99,9 +127,19 @@ def readable_log_axis(axis) -> None:
     axis.set_minor_locator(NullLocator())
 
 
-def _new_figure(figsize: tuple[float, float]) -> Figure:
+def _pt(size: float) -> float:
+    """A font size written for the full style (10 pt type), scaled to the style being drawn (its
+    rc font.size: 7 pt in the paper style)."""
+    import matplotlib
+
+    return size * matplotlib.rcParams["font.size"] / 10.0
+
+
+def _new_figure(figsize: tuple[float, float], style: Style = FULL) -> Figure:
+    """A figure designed at `figsize` (inches), scaled to the style's width."""
     # constrained layout makes room for the legends drawn above the panels (they never cover data)
-    fig = Figure(figsize=figsize, dpi=DPI, layout="constrained")
+    scale = 1.0 if style.width is None else style.width / figsize[0]
+    fig = Figure(figsize=(figsize[0] * scale, figsize[1] * scale), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
 
@@ -153,8 +191,9 @@ def _subtitle(log: RunLog) -> str:
     return "\n".join(w for text in (line, second) for w in textwrap.wrap(text, SUBTITLE_WIDTH, break_on_hyphens=False))
 
 
-def _suptitle(fig: Figure, title: str, log: RunLog) -> None:
-    fig.suptitle(f"{title}\n{_subtitle(log)}", fontsize=9.5)
+def _suptitle(fig: Figure, title: str, log: RunLog, style: Style = FULL) -> None:
+    if style.titles:
+        fig.suptitle(f"{title}\n{_subtitle(log)}", fontsize=9.5)
 
 
 def _legend_above(ax, fontsize: float = 7.5) -> None:
@@ -162,7 +201,7 @@ def _legend_above(ax, fontsize: float = 7.5) -> None:
     handles, labels = ax.get_legend_handles_labels()
     if handles:
         ax.legend(handles, labels, loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=len(handles),
-                  fontsize=fontsize, frameon=False, borderaxespad=0.1, handlelength=1.8, columnspacing=1.2)
+                  fontsize=_pt(fontsize), frameon=False, borderaxespad=0.1, handlelength=1.8, columnspacing=1.2)
 
 
 def _time(log: RunLog) -> np.ndarray:
@@ -267,13 +306,13 @@ def _zoom_inset(ax, log: RunLog, paths: dict, window, corner: str):
     unit, k_unit = ("mm", 1000.0) if half < 0.5 else ("m", 1.0)
     step = _nice_step(half * k_unit / 1.5)
     ticks = np.arange(-np.floor(half * k_unit / step), np.floor(half * k_unit / step) + 1) * step
-    inset.set_xticks(x + ticks / k_unit, [f"{v:+g}" if v else "0" for v in ticks], fontsize=6)
-    inset.set_yticks(y + ticks / k_unit, [f"{v:+g}" if v else "0" for v in ticks], fontsize=6)
+    inset.set_xticks(x + ticks / k_unit, [f"{v:+g}" if v else "0" for v in ticks], fontsize=_pt(6))
+    inset.set_yticks(y + ticks / k_unit, [f"{v:+g}" if v else "0" for v in ticks], fontsize=_pt(6))
     inset.tick_params(length=2, pad=1)
     inset.grid(True, lw=0.3)
     span = np.diff(ax.get_xlim())[0]
     inset.text(0.5, 0.98, rf"zoom $\times${span / (2 * half):.0f} at t = {log.signals['t'][k]:g} s"
-               f"\n{unit} from ({x:.3f}, {y:.3f}) m", transform=inset.transAxes, ha="center", va="top", fontsize=7,
+               f"\n{unit} from ({x:.3f}, {y:.3f}) m", transform=inset.transAxes, ha="center", va="top", fontsize=_pt(7),
                bbox=dict(facecolor="white", edgecolor="none", alpha=0.85, pad=1.5))
     ax.indicate_inset_zoom(inset, edgecolor="0.3", lw=0.8)
     return inset
@@ -309,7 +348,7 @@ def _label_snapshots(ax, snaps: np.ndarray, outlines: list[np.ndarray], avoid: l
         for ring, gap in enumerate((4.0, 22.0, 44.0)):
             for d in dirs:
                 text = ax.annotate(f"{t:g} s", (x, y), xytext=(0, 0), textcoords="offset points", ha="center",
-                                   va="center", fontsize=7, color="0.25",
+                                   va="center", fontsize=_pt(7), color="0.25",
                                    arrowprops=dict(arrowstyle="-", lw=0.5, color="0.55", shrinkA=1, shrinkB=0)
                                    if ring else None)
                 tb = text.get_window_extent(renderer)
@@ -332,10 +371,10 @@ def _label_snapshots(ax, snaps: np.ndarray, outlines: list[np.ndarray], avoid: l
         placed.append(best[2])
 
 
-def fig5_path(log: RunLog) -> Figure:
+def fig5_path(log: RunLog, style: Style = FULL) -> Figure:
     """Fig. 5, with a zoom on the largest error where the errors are invisible at full scale."""
     s = log.signals
-    fig = _new_figure((7.0, 6.6))
+    fig = _new_figure((7.0, 6.6), style)
     ax = fig.add_subplot()
     paths = {"reference": reference_arcs(log), "true": _true_path(log),
              "odometry": (np.asarray(s["x1"], dtype=float), np.asarray(s["x2"], dtype=float))}
@@ -360,7 +399,7 @@ def fig5_path(log: RunLog) -> Figure:
     ax.grid(True, lw=0.3)
     err = np.hypot(np.asarray(s["x1_true"], dtype=float) - s["x1_d"], np.asarray(s["x2_true"], dtype=float) - s["x2_d"])
     worst = f" (max true position error {1000 * np.nanmax(err):.3g} mm)" if np.isfinite(err).any() else ""
-    _suptitle(fig, f"Fig. 5: robot following the prescribed trajectory{worst}", log)
+    _suptitle(fig, f"Fig. 5: robot following the prescribed trajectory{worst}", log, style)
     fig.canvas.draw()  # fixes the layout and limits that the zoom and labels are placed in
     drawn = np.vstack([np.column_stack(xy)[np.isfinite(np.column_stack(xy)).all(axis=1)] for xy in paths.values()]
                       + outlines)
@@ -371,15 +410,16 @@ def fig5_path(log: RunLog) -> Figure:
         inset = _zoom_inset(ax, log, paths, window, min(counts, key=lambda c: (here[c], counts[c])))
         avoid = [inset.get_window_extent(fig.canvas.get_renderer())]
     _label_snapshots(ax, snaps, outlines, avoid)
-    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=3, fontsize=8, frameon=False)
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=3 if style.titles else 2,
+               fontsize=_pt(8), frameon=False)
     return fig
 
 
-def fig6_commutation(log: RunLog) -> Figure:
+def fig6_commutation(log: RunLog, style: Style = FULL) -> Figure:
     t = _time(log)
     law = np.asarray(log.signals["law"]).astype(str)
     level = np.array([LAW_LEVELS.get(v, np.nan) for v in law], dtype=float)
-    fig = _new_figure((8.0, 3.2))
+    fig = _new_figure((8.0, 3.2), style)
     ax = fig.add_subplot()
     # The law chosen at sample k acts over [t_k, t_k + T): a step held after each sample.
     ax.step(*_held(t, level, log.T), where="post", color="tab:purple", lw=1.3)
@@ -390,7 +430,7 @@ def fig6_commutation(log: RunLog) -> Figure:
     ax.grid(True, axis="x", lw=0.3)
     _mark_failure(ax, log)
     n_comm = int(np.count_nonzero(law[1:] != law[:-1])) if len(law) else 0
-    _suptitle(fig, rf"Fig. 6: commutation between $w$ and $\tilde w$ ({n_comm} commutations)", log)
+    _suptitle(fig, rf"Fig. 6: commutation between $w$ and $\tilde w$ ({n_comm} commutations)", log, style)
     return fig
 
 
@@ -450,24 +490,26 @@ def _saturated(log: RunLog, saturation: bool) -> np.ndarray:
     return np.asarray(s["sat"]) > 0 if saturation and "sat" in s else np.zeros(log.samples, dtype=bool)
 
 
-def _panels(log: RunLog, title: str, rows: list[Row], saturation: bool = False) -> Figure:
+def _panels(log: RunLog, title: str, rows: list[Row], saturation: bool = False, style: Style = FULL) -> Figure:
     """One panel per row against time; optionally the saturated samples."""
-    fig = _new_figure((8.0, 2.3 * len(rows) + 1.0))
+    fig = _new_figure((8.0, 2.3 * len(rows) + 1.0), style)
     axes = fig.subplots(len(rows), 1, sharex=True, squeeze=False)[:, 0]
     sat = _saturated(log, saturation)
     for ax, row in zip(axes, rows):
         _draw_row(ax, log, row, sat)
     axes[-1].set_xlabel("time [s]")
-    _suptitle(fig, title, log)
+    _suptitle(fig, title, log, style)
     return fig
 
 
-def fig7_inputs(log: RunLog) -> Figure:
+def fig7_inputs(log: RunLog, style: Style = FULL) -> Figure:
     if {"w1", "w2"} <= set(log.controller_columns):
         return _panels(log, r"Fig. 7: evolution of the input signals $w_1$ and $w_2$ (held over each sample)",
-                       [Row("w1", r"$w_1$ [m/s]", "tab:blue", True), Row("w2", r"$w_2$ [rad/s]", "tab:red", True)])
+                       [Row("w1", r"$w_1$ [m/s]", "tab:blue", True), Row("w2", r"$w_2$ [rad/s]", "tab:red", True)],
+                       style=style)
     return _panels(log, r"Inputs held over each sample: $u_1$ and $u_2$",
-                   [Row("u1", r"$u_1$ [m/s]", "tab:blue", True), Row("u2", r"$u_2$ [rad/s]", "tab:red", True)])
+                   [Row("u1", r"$u_1$ [m/s]", "tab:blue", True), Row("u2", r"$u_2$ [rad/s]", "tab:red", True)],
+                   style=style)
 
 
 def _trace_column(log: RunLog, name: str):
@@ -493,7 +535,7 @@ def sample_range(log: RunLog, t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray,
     return lo, hi
 
 
-def fig8_voltages(log: RunLog) -> Figure:
+def fig8_voltages(log: RunLog, style: Style = FULL) -> Figure:
     """Fig. 8: each sample's mean voltage held over its interval, over the range the 1 kHz voltage
     of the physics ticks spans within it; the panels are scaled to the bulk of that range (clipped
     peaks are named), and two last panels show the 1 kHz voltage itself over a few samples about
@@ -501,21 +543,22 @@ def fig8_voltages(log: RunLog) -> Figure:
     s = log.signals
     title = r"Fig. 8: voltage applied to the right ($V_R$) and left ($V_L$) motors"
     if "v_r" not in s or "v_l" not in s:
-        fig = _new_figure((8.0, 3.0))
+        fig = _new_figure((8.0, 3.0), style)
         ax = fig.add_subplot()
         ax.set_axis_off()
         plant = log.part("plant") or "this"
         ax.text(0.5, 0.5, f"No motor voltages: the {plant} plant has no motors\n"
                 "(v_r, v_l are logged on the MuJoCo plant only).",
-                ha="center", va="center", fontsize=12, transform=ax.transAxes)
-        _suptitle(fig, title, log)
+                ha="center", va="center", fontsize=_pt(12), transform=ax.transAxes)
+        _suptitle(fig, title, log, style)
         return fig
     fine = {col: _trace_column(log, col) for col, _, _ in VOLTAGES}
     traced = all(f is not None for f in fine.values())
+    zoomed = traced and style.titles  # the 1 kHz zoom is for a notebook; a column has room for the trace
     t = _time(log)
     sat = _saturated(log, True)
-    fig = _new_figure((8.0, 8.2 if traced else 5.6))
-    grid = fig.add_gridspec(3 if traced else 2, 2, height_ratios=(1, 1, 1.1) if traced else (1, 1))
+    fig = _new_figure((8.0, 8.2 if zoomed else 5.6), style)
+    grid = fig.add_gridspec(3 if zoomed else 2, 2, height_ratios=(1, 1, 1.1) if zoomed else (1, 1))
     axes = [fig.add_subplot(grid[0, :])]
     axes.append(fig.add_subplot(grid[1, :], sharex=axes[0]))
     for ax, (col, name, color) in zip(axes, VOLTAGES):
@@ -523,13 +566,13 @@ def fig8_voltages(log: RunLog) -> Figure:
         if traced:
             lo, hi = sample_range(log, *fine[col])
             band = (lambda ax, lo=lo, hi=hi: ax.fill_between(*_held(t, lo, log.T), _held(t, hi, log.T)[1], step="post",
-                                                              color="0.8", lw=0, label="1 kHz range within the sample"))
+                                                              color="0.91", lw=0, label="1 kHz range within the sample"))
         _draw_row(ax, log, Row(col, f"{name} [V]", color, True, "mean over the sample (held)", extra=band), sat)
         if traced:
-            _clip_to_bulk(ax, np.asarray(s[col], dtype=float), fine[col][1])
+            _clip_to_bulk(ax, np.asarray(s[col], dtype=float), fine[col][1], note=zoomed)
     axes[0].tick_params(labelbottom=False)
     axes[1].set_xlabel("time [s]")
-    if traced:
+    if zoomed:
         tf = fine["v_r"][0]
         peak = tf[np.nanargmax(np.maximum(np.abs(fine["v_r"][1]), np.abs(fine["v_l"][1])))]
         k0 = max(0, min(int(np.floor(peak / log.T)) - ZOOM_SAMPLES // 3, log.samples - ZOOM_SAMPLES))
@@ -550,15 +593,39 @@ def fig8_voltages(log: RunLog) -> Figure:
             _legend_above(zoom, fontsize=7)
         for ax in axes:
             ax.axvspan(lo, hi, facecolor="tab:blue", alpha=0.15, zorder=3, edgecolor="tab:blue", lw=0.8)
-        zoom.text(1.0, -0.32, "zoom: the shaded interval above; vertical lines at the sampling instants",
-                  transform=zoom.transAxes, ha="right", va="top", fontsize=7, color="0.3")
-    _suptitle(fig, title, log)
+        note = "zoom: the shaded interval above; vertical lines at the sampling instants"
+        chatter = encoder_chatter(log)
+        if chatter is not None:
+            note += (f"; the 1 kHz chatter is the PID's answer to one encoder count: {chatter['count_rad']:.3g} rad "
+                     f"of wheel over the {chatter['window_ms']:g} ms speed window is {chatter['speed']:.2g} rad/s, "
+                     f"times kp = {chatter['kp']:g} V s/rad: {chatter['volts']:.2g} V")
+        # a figure-level label, which constrained layout makes room for (a long axes text would not get it)
+        fig.supxlabel("\n".join(textwrap.wrap(note, 120)), fontsize=_pt(6.5), color="0.3", x=0.99, ha="right")
+    _suptitle(fig, title, log, style)
     return fig
 
 
-def _clip_to_bulk(ax, per_sample: np.ndarray, fine: np.ndarray) -> None:
+def encoder_chatter(log: RunLog) -> dict | None:
+    """The step of the inner loop's voltage when its speed estimate moves by one encoder count:
+    one count of wheel angle (2 pi / (counts_per_rev gear)) over the speed window, times kp. It is
+    the 1 kHz chatter of Fig. 8 (the P term's answer to the quantised speed); None when the run's
+    plant has no such inner loop."""
+    loop = log.part("plant", "inner_loop")
+    dt = log.part("plant", "timestep")
+    try:
+        gear = loop["motor"]["gear"]
+        count = 2 * np.pi / (loop["counts_per_rev"] * gear)
+        window = loop["speed_window"] * dt
+        speed = count / window
+        return {"count_rad": count, "window_ms": 1000 * window, "speed": speed, "kp": loop["kp"],
+                "volts": loop["kp"] * speed}
+    except (TypeError, KeyError, ZeroDivisionError):
+        return None
+
+
+def _clip_to_bulk(ax, per_sample: np.ndarray, fine: np.ndarray, note: bool = True) -> None:
     """Scale a voltage panel to the per-sample values and the 1 kHz 0.5-99.5 % range; when the 1 kHz
-    peaks lie beyond, say how far in the panel."""
+    peaks lie beyond, say how far in the panel (with `note`: where the zoom shows them)."""
     vals = np.concatenate([per_sample[np.isfinite(per_sample)],
                            np.nanpercentile(fine, [0.5, 99.5]) if np.isfinite(fine).any() else []])
     if not len(vals):
@@ -567,13 +634,13 @@ def _clip_to_bulk(ax, per_sample: np.ndarray, fine: np.ndarray) -> None:
     pad = 0.08 * max(hi - lo, 0.1)
     ax.set_ylim(lo - pad, hi + pad)
     fmin, fmax = float(np.nanmin(fine)), float(np.nanmax(fine))
-    if fmin < lo - pad or fmax > hi + pad:
-        ax.text(0.005, 0.97, f"1 kHz peaks {fmin:.3g} V to {fmax:.3g} V clipped: see the zoom", fontsize=7,
+    if note and (fmin < lo - pad or fmax > hi + pad):
+        ax.text(0.005, 0.97, f"1 kHz peaks {fmin:.3g} V to {fmax:.3g} V clipped: see the zoom", fontsize=_pt(7),
                 color="0.3", transform=ax.transAxes, va="top", ha="left",
                 bbox=dict(facecolor="white", edgecolor="none", alpha=0.8, pad=1))
 
 
-def fig9_errors(log: RunLog) -> Figure:
+def fig9_errors(log: RunLog, style: Style = FULL) -> Figure:
     """The controller's errors (from odometry, what it sees), solid, and the true errors, dashed;
     positions in mm, heading in mrad."""
     s = log.signals
@@ -587,15 +654,18 @@ def fig9_errors(log: RunLog) -> Figure:
             Row("e2", r"$e_2 = x_2 - x_{2d}$ [mm]", "tab:orange", False, "odometry", 1000.0, true.get("e2")),
             Row("e3", r"$e_3 = \theta_0 - \theta_{0d}$ [mrad]", "tab:green", False, "odometry", 1000.0, true.get("e3"))]
     return _panels(log, "Fig. 9: state errors from odometry (what the controller sees), "
-                              "true errors dashed", rows)
+                              "true errors dashed", rows, style=style)
 
 
-def controller_signals(log: RunLog) -> Figure:
+def controller_signals(log: RunLog, style: Style = FULL) -> Figure:
     rows = []
+    units = log.part("controller", "units") or {}
     for i, c in enumerate(log.numeric_columns()):
-        label, held = COLUMN_LABELS.get(c, (c, False))
+        unit = units.get(c)
+        label, held = COLUMN_LABELS.get(c, (f"{c} [{unit}]" if unit else c if unit == "" else
+                                            f"{c} (no unit declared)", False))
         rows.append(Row(c, label, f"C{i % 10}", held))
-    return _panels(log, f"Signals of the {log.part('controller')} controller", rows)
+    return _panels(log, f"Signals of the {log.part('controller')} controller", rows, style=style)
 
 
 # (file, figure, whether the run has what it draws)
@@ -609,10 +679,16 @@ FIGURES = (
 )
 
 
-def write_figures(run_dir: Path, log: RunLog, formats: tuple[str, ...] | str = ("png",)) -> list[Path]:
+def write_figures(run_dir: Path, log: RunLog, formats: tuple[str, ...] | str = ("png",),
+                  style: Style | str = FULL) -> list[Path]:
     """Write the run's figures into run_dir, each in every format of `formats` (a subset of
-    FORMATS, or a `png,pdf` string); return the paths of the first format's files in figure order."""
+    FORMATS, or a `png,pdf` string) and in `style` (STYLES); return the paths of the first
+    format's files in figure order."""
+    import matplotlib
+
     formats = parse_formats(formats) if isinstance(formats, str) else parse_formats(",".join(formats))
+    style = parse_style(style) if isinstance(style, str) else style
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    return [_save(draw(log), run_dir / name, formats) for name, draw, applies in FIGURES if applies(log)]
+    with matplotlib.rc_context(style.rc):
+        return [_save(draw(log, style), run_dir / name, formats) for name, draw, applies in FIGURES if applies(log)]
