@@ -267,3 +267,12 @@ def test_the_readmes_links_name_files_of_the_repository() -> None:
     targets = [t.split("#")[0] for t in re.findall(r"\]\(([^)\s]+)\)", text) if "://" not in t]
     missing = [t for t in targets if t and not (ROOT / t).exists()]
     assert targets and not missing, missing
+
+
+def test_the_readmes_headline_table_is_the_studys_own():
+    """The README's results table is a copy of docs/results/headline.md, which the sampling study's
+    --report writes from its results.csv: never typed, never stale."""
+    readme = (ROOT / "README.md").read_text()
+    m = re.search(r"<!-- headline:[^\n]*-->\n(.*?)<!-- headline end -->", readme, re.S)
+    assert m, "the README has no headline block"
+    assert m.group(1).strip() == (ROOT / "docs" / "results" / "headline.md").read_text().strip()

@@ -503,13 +503,34 @@ def plot(rows: list[dict], name: Callable[[str], Path], formats: tuple[str, ...]
     return written
 
 
+HEADLINE = ("exact", "exact_robust", "exact_point", "euler", "dfl, held", "kanayama, held", "mpc")
+
+
+def headline(rows: list[dict], path: str = "figure8") -> str:
+    """The README's one table: the paper's question on the prototype. Max true position error on
+    `path` against T, MuJoCo, matched gains, zero initial error, for the exact designs and the
+    main baselines; each cell the median (min-max) over its round-off ensemble."""
+    g = groups(rows)
+    Ts = sorted({r["T"] for r in rows if r["path"] == path})
+    present = [d for d in HEADLINE if any((d, "matched", "zero_error", "mujoco", path, T) in g for T in Ts)]
+    out = [f"Max true position error [mm] on the {path}, MuJoCo prototype, every design at the same bandwidth "
+           "(1 rad/s), zero initial error: the median (min-max) over a 5-member round-off ensemble, `*` where "
+           "the spread exceeds 5 %. " + produced_by(r.get("versions") for r in rows), "",
+           "| design | " + " | ".join(f"T = {T:g} s" for T in Ts) + " |", "|---" + "|---" * len(Ts) + "|"]
+    for d in present:
+        out.append(f"| {d} | " + " | ".join(mm(cell(g[k])) if (k := (d, "matched", "zero_error", "mujoco", path, T))
+                                             in g else "" for T in Ts) + " |")
+    return "\n".join(out) + "\n"
+
+
 def report(csv_path: Path, name: Callable[[str], Path], formats: tuple[str, ...] = ("png",)) -> None:
-    """results.md, targets.md and the figures (in each of `formats`), from results.csv alone;
-    name(base) is each file's path."""
+    """results.md, targets.md, headline.md and the figures (in each of `formats`), from
+    results.csv alone; name(base) is each file's path."""
     rows = read_rows(csv_path)
     best, _ = best_designs(rows)
     name("results.md").write_text("# Sampling-period study\n\n" + header(rows) + best + transients(rows)
                                   + departures(rows) + tables(rows))
+    name("headline.md").write_text(headline(rows))
     name("targets.md").write_text(targets_md(rows))
     plot(rows, name, formats)
 
