@@ -211,3 +211,19 @@ def test_a_live_stream_gets_the_video_at_the_end(renderer, tmp_path):
     want = temporal(out / "run.rrd", "/video", "VideoFrameReference:timestamp")
     assert got.num_rows == want.num_rows == metrics["video"]["frames"]
     assert got.column("sim_time").to_pylist() == want.column("sim_time").to_pylist()
+
+
+def test_every_frame_carries_its_time_in_the_top_left_corner():
+    """time_overlay writes `t = ... s   k = ...` white on a dark box in the corner and touches nothing
+    else; two times give two different corners."""
+    from dwmr.views.video import time_overlay
+
+    grey = np.full((360, 640, 3), 128, dtype=np.uint8)
+    a, b = time_overlay(grey, 1.0, 2), time_overlay(grey, 12.5, 25)
+    corner = (slice(0, 40), slice(0, 260))
+    assert (a[corner] >= 250).all(axis=-1).sum() > 20  # the text's white pixels
+    assert (a[corner] <= 30).all(axis=-1).sum() > 200  # its dark box
+    assert not np.array_equal(a[corner], b[corner])
+    rest = np.ones(grey.shape[:2], dtype=bool)
+    rest[:60, :320] = False
+    assert (a[rest] == 128).all() and (grey == 128).all()  # the input is not drawn on

@@ -43,6 +43,8 @@ Entity paths (stable: tests and users rely on them)
                             u1 u2 u1_meas u2_meas v_r v_l e1 e2 e3 present in the log (v_r, v_l
                             only on the MuJoCo plant) and every numeric column the controller
                             declares (the paper's w1 w2 dist, say); styled by a static SeriesLines
+    fig9/<e>                Scalars, one row per sample: e1, e2 in mm and e3 in mrad, the errors of
+                            signals/e1 e2 e3 in Fig. 9's units (its PNG's), which its plots show
     law                     StateChange at the first sample and at every change of the `law`
                             column ('w' / 'w_tilde'), with a static StateConfiguration; only for
                             a controller with that column (the paper's)
@@ -329,7 +331,7 @@ def build_blueprint(log: RunLog, video: bool = False) -> rrb.Blueprint:
     if video:
         from dwmr.views.video import view
 
-        scene = rrb.Tabs(view(), scene)
+        scene = rrb.Tabs(scene, view())  # the 3D robot in front, the video one tab behind
     text = rrb.Tabs(
         rrb.TextLogView(name="Events", origin="/events"),
         rrb.TextDocumentView(name="Config", origin="/config"),
@@ -359,11 +361,12 @@ def build_blueprint(log: RunLog, video: bool = False) -> rrb.Blueprint:
     else:
         fig8 = _series("Fig. 8 voltages: not on the kinematic plant; held u1, measured u1 [m/s]", sig("u1", "u1_meas"))
     # e1 and e2 in plots of their own: a legend over one plot of both covered the trace
+    # in the PNG's units (mm, mrad), titles short enough for a 1280 px window
     fig9 = rrb.Horizontal(
-        _series("Fig. 9 e1 = x1 - x1d [m] (odometry)", sig("e1"), legend=False),
-        _series("Fig. 9 e2 = x2 - x2d [m] (odometry)", sig("e2"), legend=False),
-        _series("Fig. 9 e3 [rad] (odometry)", sig("e3"), legend=False),
-        name="Fig. 9 errors",
+        _series("Fig. 9 e1 [mm]", ["/fig9/e1"], legend=False),
+        _series("Fig. 9 e2 [mm]", ["/fig9/e2"], legend=False),
+        _series("Fig. 9 e3 [mrad]", ["/fig9/e3"], legend=False),
+        name="Fig. 9 errors (odometry)",
     )
     own = [c for c in log.numeric_columns() if c not in ("w1", "w2", "dist")]
     extra: list[rrb.View] = []
@@ -548,9 +551,16 @@ def signal_styles(log: RunLog) -> list[tuple[str, str, int]]:
     return generic + own
 
 
+# Fig. 9 in its PNG's units: (column, scale, legend, colour)
+FIG9 = (("e1", 1000.0, "e1 [mm]", 0x1F77B4FF), ("e2", 1000.0, "e2 [mm]", 0xFF7F0EFF), ("e3", 1000.0, "e3 [mrad]", 0x2CA02CFF))
+
+
 def _log_styles(rec: rr.RecordingStream, log: RunLog) -> None:
     for col, name, color in signal_styles(log):
         rec.log(f"signals/{col}", rr.SeriesLines(names=name, colors=color), static=True)
+    for col, _, name, color in FIG9:
+        if col in log.signals:
+            rec.log(f"fig9/{col}", rr.SeriesLines(names=name, colors=color), static=True)
     if "law" in log.controller_columns:
         rec.log("law", rr.StateConfiguration(values=list(LAW_VALUES), labels=list(LAW_LABELS),
                                              colors=list(LAW_COLORS)), static=True)
@@ -564,6 +574,10 @@ def _log_samples(rec: rr.RecordingStream, batch: RunLog, last_law: str | None) -
     for col, _, _ in signal_styles(batch):
         rec.send_columns(f"signals/{col}", indexes=times,
                          columns=rr.Scalars.columns(scalars=np.asarray(s[col], dtype=float)))
+    for col, scale, _, _ in FIG9:
+        if col in s:
+            rec.send_columns(f"fig9/{col}", indexes=times,
+                             columns=rr.Scalars.columns(scalars=scale * np.asarray(s[col], dtype=float)))
     rec.send_columns("floor/reference_pose", indexes=times,
                      columns=rr.Points3D.columns(positions=_path3d(s["x1_d"], s["x2_d"], 0.008)))
     if "law" in batch.controller_columns:

@@ -14,8 +14,9 @@ Views (`VideoOptions.views`), side by side in one frame, left to right in the or
               its centre of mass, fixed in the world's orientation)
     top       straight down on the middle of the run's paths, framing them all (x1 right, x2 up);
               made here, at render time, since a camera in the MJCF cannot know a path's extent
-Both draw the reference path (grey, at the samples) and the true path so far (blue) on the floor,
-and a light spoke on each wheel's outer face, so that the wheels are seen turning.
+Both draw the reference path (black, at the samples, drawn wider) and the true path so far (blue)
+on the floor, and a light spoke on each wheel's outer face, so that the wheels are seen turning;
+every frame carries its simulated time and controller sample in its top-left corner.
 
 Encoding: H.264 (libx264, yuv420p, no B-frames) in an MP4 container, with PyAV (the optional
 extra `pip install "dwmr[video]"`: its wheel ships FFmpeg). In run.rrd the same file is an
@@ -38,8 +39,9 @@ import numpy as np
 
 VIEWS = ("tracking", "top")
 TRACK_CAMERA = "track"  # models/dwmr.xml
-REFERENCE_RGBA = (0.25, 0.25, 0.25, 1.0)
+REFERENCE_RGBA = (0.02, 0.02, 0.02, 1.0)  # black on the grey floor, wider than the true path under it
 TRUE_RGBA = (0.12, 0.47, 0.71, 1.0)
+LINE_PX = {"reference": 5.0, "true": 2.5}  # drawn widths, pixels
 SPOKE_RGBA = (0.88, 0.88, 0.88, 1.0)
 MAX_SEGMENTS = 500  # per drawn path: smooth to the eye, a few hundred scene geoms at most
 SHADOW_SIZE = 1024  # MuJoCo's default 4096 costs 2-3x the render time for no visible gain here
@@ -166,7 +168,7 @@ class SceneRenderer:
         self.physics = RobotPhysics(params, Faults.from_dict(plant.get("faults") or {}).scene)
         self.model = m = self.physics.model  # this renderer's own copy (RobotPhysics copies)
         self.data = mujoco.MjData(m)
-        self.options = options
+        self.options, self.T = options, log.T
         m.vis.global_.offwidth = max(int(m.vis.global_.offwidth), options.width)
         m.vis.global_.offheight = max(int(m.vis.global_.offheight), options.height)
         m.vis.quality.shadowsize = SHADOW_SIZE
@@ -230,14 +232,15 @@ class SceneRenderer:
                                 np.array(SPOKE_RGBA, dtype=np.float32))
             scn.ngeom += 1
         true = self._true[self._true[:, 0] <= t + 1e-12, 1:]
-        for pts, rgba, z in ((self._reference, REFERENCE_RGBA, 0.002), (true, TRUE_RGBA, 0.004)):
+        for pts, rgba, z, px in ((self._reference, REFERENCE_RGBA, 0.002, LINE_PX["reference"]),
+                                 (true, TRUE_RGBA, 0.004, LINE_PX["true"])):
             for a, b in zip(pts[:-1], pts[1:]):
                 if scn.ngeom >= scn.maxgeom:
                     return
                 g = scn.geoms[scn.ngeom]
                 mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3), np.zeros(9),
                                     np.array(rgba, dtype=np.float32))
-                mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, 2.0, np.array([a[0], a[1], z]),
+                mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, px, np.array([a[0], a[1], z]),
                                      np.array([b[0], b[1], z]))
                 scn.ngeom += 1
 
@@ -246,7 +249,7 @@ class SceneRenderer:
         for view in self.options.views:
             self._scene(view, t)
             views.append(self.renderer.render())
-        return np.concatenate(views, axis=1)
+        return time_overlay(np.concatenate(views, axis=1), t, int(t / self.T + 1e-9))
 
     def robot_mask(self, view: str) -> np.ndarray:
         """(H, W) bool: the pixels showing one of the robot's geoms in `view`."""
@@ -272,6 +275,23 @@ class SceneRenderer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def time_overlay(image: np.ndarray, t: float, k: int) -> np.ndarray:
+    """`image` with `t = ... s   k = ...` in its top-left corner, white on a dark box (Pillow, which
+    matplotlib brings)."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    im = Image.fromarray(image)
+    draw = ImageDraw.Draw(im)
+    size = max(10, image.shape[0] // 22)
+    font = ImageFont.load_default(size=size)
+    text = f"t = {t:6.2f} s   k = {k}"
+    box = draw.textbbox((0, 0), text, font=font)
+    pad = size // 3
+    draw.rectangle((0, 0, box[2] + 2 * pad, box[3] + 2 * pad), fill=(20, 20, 20))
+    draw.text((pad, pad), text, fill=(255, 255, 255), font=font)
+    return np.asarray(im)
 
 
 def _below(m, b: int, root: int) -> bool:
