@@ -281,3 +281,20 @@ def test_the_full_grid_gives_every_design_the_same_cases():
                 assert {seed for *_, seed in got} == ({0} if sc.seeded else {""})
         if d.controller in ("pure_pursuit", "rear_wheel", "lqr", "mpc"):
             assert not any(k[0] == d.label and k[1] == "paper" for k in cases), d.label
+
+
+def test_the_headline_is_the_figure_eights_matched_zero_error_cells_per_t():
+    """headline.md (the README's table): a row per headline design present, a column per T, each
+    cell the median (min-max) of its members on the figure-eight, MuJoCo, matched, zero error;
+    other paths, gains and designs stay out."""
+    study = sampling_period_study
+    rows = ensemble_rows({"exact_point": [0.005, 0.006, 0.007], "mpc": [0.004, 0.0041]}, path="figure8")
+    rows += [{**r, "T": 1.0, "max_position_error_true": 2 * r["max_position_error_true"]} for r in rows]
+    rows += ensemble_rows({"exact_point": [0.5]}, path="circle")  # another path
+    rows += [{**r, "gains": "tuned"} for r in ensemble_rows({"mpc": [0.9]}, path="figure8")]  # other gains
+    rows += ensemble_rows({"not_a_headline_design": [0.001]}, path="figure8")
+    md = study.headline(rows)
+    assert "| design | T = 0.5 s | T = 1 s |" in md
+    assert "| exact_point | 6 (5-7)* | 12 (10-14)* |" in md and "| mpc | 4.05 (4-4.1) | 8.1 (8-8.2) |" in md
+    assert "not_a_headline_design" not in md and "500" not in md and "900" not in md
+    assert md.index("| exact_point |") < md.index("| mpc |")  # HEADLINE's order
