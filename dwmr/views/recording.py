@@ -317,13 +317,13 @@ def build_blueprint(log: RunLog, video: bool = False) -> rrb.Blueprint:
         return [f"/signals/{n}" for n in names]
 
     floor = rrb.Spatial3DView(
-        name="Fig. 5 path on the floor (x1 right, x2 up; grid 0.5 m)",
+        name="Fig. 5 path (grid 0.5 m)",
         origin="/floor",
         eye_controls=_floor_view_eye(log),
         line_grid=rrb.archetypes.LineGrid3D(visible=True, spacing=0.5),
     )
     scene = rrb.Spatial3DView(
-        name="The robot in 3D (MuJoCo model's bodies, true motion)",
+        name="Robot in 3D (true motion)",
         origin="/floor",
         contents=["+ /floor/**", *(f"- /floor/{e}" for e in FLOOR_PLAN_ONLY)],
         eye_controls=_robot_view_eye(log),
@@ -371,14 +371,14 @@ def build_blueprint(log: RunLog, video: bool = False) -> rrb.Blueprint:
     own = [c for c in log.numeric_columns() if c not in ("w1", "w2", "dist")]
     extra: list[rrb.View] = []
     if "dist" in paper:
-        extra.append(_series("distance of xi2 + w2 to S-bar [rad/s]", sig("dist"), legend=False))
+        extra.append(_series("xi2 + w2 to S-bar [rad/s]", sig("dist"), legend=False))
     if {"w1", "w2"} <= paper:
         extra.append(rrb.Tabs(
             _series("u1 held / measured [m/s]", sig("u1", "u1_meas")),
             _series("u2 held / measured [rad/s]", sig("u2", "u2_meas")),
         ))
     if own:
-        extra.append(_series(f"{log.part('controller')} controller: {', '.join(own)}", sig(*own)))
+        extra.append(_series(f"{log.part('controller')}: own signals", sig(*own)))
     right = rrb.Vertical(fig7, fig8, fig9, *([rrb.Horizontal(*extra)] if extra else []))
     return rrb.Blueprint(
         rrb.Horizontal(left, right, column_shares=[2, 3]),
