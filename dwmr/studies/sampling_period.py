@@ -513,7 +513,8 @@ def headline(rows: list[dict], path: str = "figure8") -> str:
     g = groups(rows)
     Ts = sorted({r["T"] for r in rows if r["path"] == path})
     present = [d for d in HEADLINE if any((d, "matched", "zero_error", "mujoco", path, T) in g for T in Ts)]
-    out = [f"Max true position error [mm] on the {path}, MuJoCo prototype, every design at the same bandwidth "
+    shown = {"figure8": "figure-eight", "paper": "paper path"}.get(path, path)
+    out = [f"Max true position error [mm] on the {shown}, MuJoCo prototype, every design at the same bandwidth "
            "(1 rad/s), zero initial error: the median (min-max) over a 5-member round-off ensemble, `*` where "
            "the spread exceeds 5 %. " + produced_by(r.get("versions") for r in rows), "",
            "| design | " + " | ".join(f"T = {T:g} s" for T in Ts) + " |", "|---" + "|---" * len(Ts) + "|"]
