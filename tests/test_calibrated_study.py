@@ -32,3 +32,9 @@ def test_quick_calibrated_study_on_an_ensemble_of_two(tmp_path):
         assert faulted[(design, "True")] < 0.01 < 0.035 < faulted[(design, "False")], design
     md = (tmp_path / "results.md").read_text()
     assert "Produced with python " in md and "| wheel_radius | 0.01 |" in md
+    # --report rewrites summary.csv and results.md from results.csv alone: the same bytes
+    before = {f: (tmp_path / f).read_bytes() for f in ("summary.csv", "results.md")}
+    for f in before:
+        (tmp_path / f).unlink()
+    assert study.main(["--out", str(tmp_path), "--report"]) == 0
+    assert {f: (tmp_path / f).read_bytes() for f in before} == before

@@ -55,3 +55,7 @@ def test_quick_trackers_study(tmp_path):
     from dwmr.versions import produced_by
 
     assert produced_by(r["versions"] for r in rows) in md and md.count("Produced with python ") == 1
+    # --report rewrites results.md from results.csv alone: the same bytes
+    (tmp_path / "results.md").unlink()
+    assert study.main(["--out", str(tmp_path), "--report"]) == 0
+    assert (tmp_path / "results.md").read_text() == md

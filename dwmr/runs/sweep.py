@@ -354,6 +354,20 @@ def write_table(rows: list[dict], path: Path) -> None:
         w.writerows(rows)
 
 
+def read_table(path: Path, numbers: tuple[str, ...] = ()) -> list[dict]:
+    """A results.csv's rows as write_table wrote them, the columns `numbers` as floats (NaN where
+    empty: a failed run's figure)."""
+    import csv
+    import math
+
+    with open(path) as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:
+        for key in numbers:
+            r[key] = float(r[key]) if r.get(key) not in (None, "", "None") else math.nan
+    return rows
+
+
 @contextlib.contextmanager
 def atomic_write(path: Path):
     """Open `path` for writing text; it appears, whole, only when the block ends without error."""

@@ -28,7 +28,7 @@ from dwmr.runs.registry import CONTROLLERS
 from dwmr.runs.spec import RunSpec
 from dwmr.studies import robustness
 from dwmr.runs.ensemble import LEGEND, Spread
-from dwmr.runs.sweep import Interrupted, run_study, study_folder, write_table
+from dwmr.runs.sweep import Interrupted, report_folder, run_study, study_folder, write_table
 from dwmr.versions import produced_by
 
 T = 0.5
@@ -59,7 +59,18 @@ def main(argv: list[str] | None = None) -> int:
     arguments.quick(p, "a small grid (one radius fault, two designs)")
     arguments.workers(p)
     arguments.ensemble(p)
+    arguments.report(p, "only rewrite summary.csv and results.md from results.csv")
     args = p.parse_args(argv)
+    if args.report:
+        try:  # the tables are rewritten only in a folder this study wrote
+            report_folder(args.out, p.prog)
+        except ValueError as exc:
+            p.error(str(exc))
+        rows = robustness.read_rows(args.out / "results.csv")
+        for r in rows:
+            r["calibrated"] = r["calibrated"] == "True"
+        report(rows, list(dict.fromkeys(r["design"] for r in rows)), lambda base: args.out / base)
+        return 0
     axes = QUICK if args.quick else FULL
     controllers = axes["controllers"] or CONTROLLERS.names()
     labelled = robots(axes)
@@ -89,12 +100,17 @@ def main(argv: list[str] | None = None) -> int:
     def tables(rows: list[dict], name) -> None:
         write_table(cal_rows, name("calibrations.csv"))
         write_table(rows, name("results.csv"))
-        summary = summarise(rows)
-        write_table(summary, name("summary.csv"))
-        name("results.md").write_text(markdown(summary, controllers, (r.get("versions") for r in rows)))
+        report(rows, controllers, name)
 
     return run_study(p.prog, out, specs, labels, tables, ensemble=args.ensemble, workers=args.workers,
                      progress=sys.stderr.isatty())
+
+
+def report(rows: list[dict], controllers, name) -> None:
+    """summary.csv and results.md from the runs' rows; name(base) is each file's path."""
+    summary = summarise(rows)
+    write_table(summary, name("summary.csv"))
+    name("results.md").write_text(markdown(summary, controllers, (r.get("versions") for r in rows)))
 
 
 def summarise(rows: list[dict]) -> list[dict]:
