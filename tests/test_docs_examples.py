@@ -20,7 +20,9 @@ fails when the example is wrong:
   collected with `--collect-only` from the repository root: its options must be valid and every
   test must collect;
 - `python experiments/STUDY.py ...`, a whole study (up to an hour), runs with `--quick`, the small
-  grid of the same study (the commands with `--report` or `--check` then read that grid);
+  grid of the same study (the commands with `--report` then read that grid); `--check DESIGN`,
+  which exits 1 when the design misses a target (a result, not an error), may exit 0 or 1 but not
+  2 or with a traceback;
 - a viewer (`rerun FILE`, `rerun &`, `dwmr run ... --spawn`) needs a display: with none, `rerun
   FILE` is replaced by `rerun rrd verify FILE` (the file must be a valid recording), a viewer
   started with `&` by a headless `rerun --serve-grpc` on the same port (so `--connect` has
@@ -162,8 +164,13 @@ class Runner:
                   timeout=600), what)
             return
         study = STUDY.match(cmd)
-        if study and "--report" not in cmd and "--check" not in cmd and "--quick" not in cmd:
+        if study and "--report" not in cmd and "--quick" not in cmd:
             cmd += " --quick"
+        if study and "--check" in cmd:
+            r = sh(cmd, self.folder)
+            assert r.returncode in (0, 1) and "Traceback" not in r.stderr, (
+                f"{what}: exit {r.returncode}\n{r.stderr[-3000:]}")
+            return
         if cmd.endswith("&"):
             self.start(cmd[:-1].strip(), what)
             return
