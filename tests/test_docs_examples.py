@@ -27,7 +27,10 @@ fails when the example is wrong:
   FILE` is replaced by `rerun rrd verify FILE` (the file must be a valid recording), a viewer
   started with `&` by a headless `rerun --serve-grpc` on the same port (so `--connect` has
   something to stream to), and `--spawn` must be refused with exit status 2 and one line.
-  `rerun --web-viewer ... &` runs as written (it needs no display) and is stopped at the block's end.
+  `rerun ... --web-viewer ...` (with or without `&`) runs as written, in the background: it is a
+  server, which needs no display; it must serve its page, and is stopped at the block's end. A
+  server started in a block stops the one before it (the examples are alternatives: one viewer at
+  a time).
 
 The examples take minutes (paper runs on MuJoCo, quick studies), so they are their own tier:
 `python -m pytest -m examples` (CI runs it); the default run of the suite leaves them out.
@@ -171,8 +174,8 @@ class Runner:
             assert r.returncode in (0, 1) and "Traceback" not in r.stderr, (
                 f"{what}: exit {r.returncode}\n{r.stderr[-3000:]}")
             return
-        if cmd.endswith("&"):
-            self.start(cmd[:-1].strip(), what)
+        if cmd.endswith("&") or re.match(r"^rerun\b.*--web-viewer", cmd):
+            self.start(cmd.rstrip("&").strip(), what)
             return
         if not HAS_DISPLAY:
             if re.match(r"^rerun \S+\.rrd$", cmd):
@@ -186,6 +189,7 @@ class Runner:
         ok(sh(cmd, self.folder), what)
 
     def start(self, cmd: str, what: str) -> None:
+        self.close()  # one viewer at a time
         if cmd == "rerun" and not HAS_DISPLAY:
             cmd = "rerun --serve-grpc --port 9876"  # the native viewer's port, headless
         port = 9090 if "--web-viewer" in cmd else 9876
