@@ -96,7 +96,7 @@ def parser(help_wanted: bool = True) -> argparse.ArgumentParser:
                        help=f"also run members 1 .. N-1 of the run's round-off ensemble (initial pose offsets of "
                             f"about 1e-9) and report each figure's median and spread: ensemble.csv, metrics.json's "
                             f"ensemble (default {DEFAULT_MEMBERS}; 1: the run alone)")
-    live = r.add_argument_group("watching live (README: Watching a run live)")
+    live = r.add_argument_group("watching live (docs: Viewing and live view)")
     live.add_argument("--spawn", action="store_true",
                       help="start a native Rerun viewer and stream the run to it while it runs (needs a display)")
     live.add_argument("--connect", nargs="?", const="", default=None,
@@ -111,7 +111,7 @@ def parser(help_wanted: bool = True) -> argparse.ArgumentParser:
     r.add_argument("--figure-style", default="full", metavar="STYLE",
                    help="full (default: a title naming the run above every figure) or paper (no title, "
                         "sized for a journal column)")
-    v = r.add_argument_group("video (MuJoCo plant; README 'Video')")
+    v = r.add_argument_group("video (MuJoCo plant; docs: Video)")
     v.add_argument("--video", action="store_true",
                    help="render the MuJoCo scene offscreen after the run: run.mp4 (H.264), and the video in run.rrd")
     v.add_argument("--video-views", default=None, metavar="VIEWS",
@@ -123,7 +123,7 @@ def parser(help_wanted: bool = True) -> argparse.ArgumentParser:
     s = sub.add_parser("sweep", help="run a study grid (a TOML file) in parallel: a run directory per run, "
                                      "and results.csv")
     s.add_argument("grid", type=Path, help="a TOML file of RunSpec fields with a [grid] table of lists "
-                                           "(dwmr/runs/config.py; README 'Experiments from files')")
+                                           "(dwmr/runs/config.py; docs: Experiments from files)")
     arguments.out(s, None, help="study folder (default: runs/GRID); runs go to OUT/runs")
     arguments.workers(s)
     s.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")

@@ -5,7 +5,7 @@
 (`pip install -c dwmr/constraints.txt ...`, the README's Quick start and CI). The pyproject keeps
 compatible ranges, so dwmr also installs into an environment of its own; there a different engine
 version or CPU may move the figures of a sensitive run in their last digits or, for an
-ill-conditioned one, by more (README: "Numbers and their spread"), and `dwmr versions` says which
+ill-conditioned one, by more (docs: "Numbers and their spread"), and `dwmr versions` says which
 packages differ from the lock.
 """
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
     python experiments/path_tracks.py --out docs/tracks
 
-writes one small PNG a track (the README's figures), from the tracks' default options at T = 0.05 s.
+writes one small PNG a track (the figures of the docs' Paths page), from the tracks' default options at T = 0.05 s.
 """
 from __future__ import annotations
 

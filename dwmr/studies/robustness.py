@@ -156,7 +156,7 @@ def markdown(summary: list[dict], versions) -> str:
 def wide_table(summary: list[dict], path: str) -> str:
     """Markdown, one row per fault and level, one column per design: the median of the max
     true position error over the cell's runs in mm, the min-max in brackets where they differ
-    (marked above 5 % of the median), and the failure rate where runs failed (the README's table)."""
+    (marked above 5 % of the median), and the failure rate where runs failed (the docs' table)."""
     rows = [s for s in summary if s["path"] == path]
     controllers = list(dict.fromkeys(s["design"] for s in rows))
     cell = {(s["fault"], s["level"], s["design"]): s for s in rows}

@@ -786,7 +786,7 @@ class LiveStream:
             if not has_display():
                 raise ValueError("--spawn: no display here (DISPLAY and WAYLAND_DISPLAY are unset), so the native "
                                  "viewer cannot open; start a web viewer with `rerun --web-viewer --bind 127.0.0.1` "
-                                 "and run with --connect instead (README: Watching a run live)")
+                                 "and run with --connect instead (docs: Viewing and live view)")
             rr.spawn(recording=rec, executable_path=_rerun_executable())
         else:
             url = grpc_url(connect or "")

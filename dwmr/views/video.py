@@ -25,7 +25,7 @@ and sample timelines (video time = simulated time).
 
 Rendering is mujoco.Renderer on the CPU through the OpenGL backend named by MUJOCO_GL, chosen
 when mujoco is first imported (dwmr sets `egl` on Linux unless it is set: Mesa's software
-renderer, no GPU or display needed; README "Video").
+renderer, no GPU or display needed; docs: Video).
 """
 from __future__ import annotations
 
@@ -111,7 +111,7 @@ def check_renderer() -> None:
         message = " ".join(str(exc).split())[:200]
         raise ValueError(f"--video: MuJoCo cannot render offscreen with MUJOCO_GL={gl_backend()} "
                          f"({type(exc).__name__}: {message}); on Debian install libegl1 libopengl0 "
-                         f"libegl-mesa0 libgl1-mesa-dri and use MUJOCO_GL=egl (README 'Video')") from None
+                         f"libegl-mesa0 libgl1-mesa-dri and use MUJOCO_GL=egl (docs: Video)") from None
 
 
 def check_plant(plant: str) -> None:
