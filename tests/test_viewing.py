@@ -125,7 +125,7 @@ def test_the_3d_robot_is_the_compiled_models_bodies_posed_from_the_trace(tmp_pat
     reader = rr.chunk.RrdReader(path)
     names = [v[0] for chunk in reader.stream(store=reader.blueprints()[0]).filter(components="ViewBlueprint:display_name")
              for v in chunk.to_record_batch().column("ViewBlueprint:display_name").to_pylist()]
-    assert any(n.startswith("The robot in 3D") for n in names)
+    assert any(n.startswith("Robot in 3D") for n in names)
 
 
 @pytest.mark.slow
