@@ -29,6 +29,7 @@ renderer, no GPU or display needed; docs: Video).
 """
 from __future__ import annotations
 
+import functools
 import os
 import time
 from dataclasses import asdict, dataclass
@@ -277,15 +278,23 @@ class SceneRenderer:
         self.close()
 
 
+@functools.lru_cache(maxsize=4)
+def _font(size: int):
+    """Pillow's bundled font at `size` px, loaded once (not for every frame)."""
+    from PIL import ImageFont
+
+    return ImageFont.load_default(size=size)
+
+
 def time_overlay(image: np.ndarray, t: float, k: int) -> np.ndarray:
     """`image` with `t = ... s   k = ...` in its top-left corner, white on a dark box (Pillow, which
     matplotlib brings)."""
-    from PIL import Image, ImageDraw, ImageFont
+    from PIL import Image, ImageDraw
 
     im = Image.fromarray(image)
     draw = ImageDraw.Draw(im)
     size = max(10, image.shape[0] // 22)
-    font = ImageFont.load_default(size=size)
+    font = _font(size)
     text = f"t = {t:6.2f} s   k = {k}"
     box = draw.textbbox((0, 0), text, font=font)
     pad = size // 3
