@@ -33,6 +33,17 @@ def report(parser: argparse.ArgumentParser, help: str = "only rewrite the tables
     parser.add_argument("--report", action="store_true", help=help)
 
 
+def report_folder(parser: argparse.ArgumentParser, out: Path) -> Path:
+    """--report's folder: one this study wrote that holds a results.csv (the tables are rewritten
+    only there); anything else ends the command with the parser's one-line error, exit 2."""
+    from dwmr.runs.sweep import report_folder as checked
+
+    try:
+        return checked(out, parser.prog)
+    except ValueError as exc:
+        parser.error(str(exc))
+
+
 def ensemble(parser: argparse.ArgumentParser, default: int = DEFAULT_MEMBERS, help: str | None = None) -> None:
     """--ensemble N: every run as N members of its round-off ensemble (dwmr.runs.ensemble)."""
     if help is None:

@@ -28,7 +28,7 @@ from dwmr.runs.registry import CONTROLLERS
 from dwmr.runs.spec import RunSpec
 from dwmr.studies import robustness
 from dwmr.runs.ensemble import LEGEND, Spread
-from dwmr.runs.sweep import Interrupted, report_folder, run_study, study_folder, write_table
+from dwmr.runs.sweep import Interrupted, run_study, study_folder, write_table
 from dwmr.versions import produced_by
 
 T = 0.5
@@ -62,10 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     arguments.report(p, "only rewrite summary.csv and results.md from results.csv")
     args = p.parse_args(argv)
     if args.report:
-        try:  # the tables are rewritten only in a folder this study wrote
-            report_folder(args.out, p.prog)
-        except ValueError as exc:
-            p.error(str(exc))
+        arguments.report_folder(p, args.out)
         rows = robustness.read_rows(args.out / "results.csv")
         for r in rows:
             r["calibrated"] = r["calibrated"] == "True"

@@ -22,7 +22,7 @@ from dwmr.studies import arguments
 from dwmr.validation import Parser
 from dwmr.runs.ensemble import cell
 from dwmr.runs.spec import RunSpec
-from dwmr.runs.sweep import report_folder, run_study, write_table
+from dwmr.runs.sweep import run_study, write_table
 from dwmr.versions import produced_by
 
 MEMBERS = 15
@@ -81,10 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     arguments.report(p, help="only rewrite results.md from results.csv")
     args = p.parse_args(argv)
     if args.report:
-        try:  # the tables are rewritten only in a folder this study wrote
-            report_folder(args.out, p.prog)
-        except ValueError as exc:
-            p.error(str(exc))
+        arguments.report_folder(p, args.out)
         with open(args.out / "results.csv") as fh:
             (args.out / "results.md").write_text(markdown(list(csv.DictReader(fh))))
         return 0

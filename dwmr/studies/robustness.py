@@ -20,7 +20,6 @@ Writes DIR/runs (one run directory each), DIR/results.csv, DIR/summary.csv, DIR/
 """
 from __future__ import annotations
 
-import csv
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -33,7 +32,7 @@ from dwmr.runs.registry import make_reference
 from dwmr.runs.spec import RunSpec
 from dwmr.studies.designs import DESIGNS, LAMBDA_MATCHED
 from dwmr.runs.ensemble import LEGEND, Spread
-from dwmr.runs.sweep import BACKENDS, report_folder, run_study, write_table
+from dwmr.runs.sweep import BACKENDS, read_table, run_study, write_table
 from dwmr.versions import produced_by
 
 T = 0.5
@@ -181,12 +180,7 @@ def wide_table(summary: list[dict], path: str) -> str:
 
 def read_rows(path: Path) -> list[dict]:
     """results.csv's rows, with the fault level and the error as numbers (NaN where a run failed)."""
-    with open(path) as fh:
-        rows = list(csv.DictReader(fh))
-    for r in rows:
-        r["level"] = float(r["level"])
-        r["max_position_error_true"] = float(r["max_position_error_true"] or "nan")
-    return rows
+    return read_table(path, ("level", "max_position_error_true"))
 
 
 def report(rows: list[dict], name, formats: tuple[str, ...] = ("png",)) -> None:
@@ -305,10 +299,7 @@ def main(argv: list[str] | None = None) -> int:
         report(rows, name, args.figure_format)
 
     if args.report:
-        try:  # the tables are rewritten only in a folder this study wrote
-            report_folder(args.out, p.prog)
-        except ValueError as exc:
-            p.error(str(exc))
+        arguments.report_folder(p, args.out)
         report(read_rows(args.out / "results.csv"), lambda base: args.out / base, args.figure_format)
         return 0
     return run_study(p.prog, args.out, [s for _, s in labelled], [labels for labels, _ in labelled], tables,

@@ -53,7 +53,7 @@ from dwmr.validation import Parser
 from dwmr.runs.ensemble import LEGEND, Spread, cell_text
 from dwmr.runs.spec import RunSpec
 from dwmr.studies.designs import DESIGNS, LAMBDA_MATCHED, Design
-from dwmr.runs.sweep import report_folder, run_study, write_table
+from dwmr.runs.sweep import run_study, write_table
 from dwmr.versions import produced_by
 
 LAMBDA_GRID = (0.25, 0.5, 1.0, 2.0, 4.0)  # rad/s
@@ -558,10 +558,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     axes = QUICK if args.quick else FULL
     if args.report:
-        try:  # the tables are rewritten only in a folder this study wrote
-            report_folder(args.out, p.prog)
-        except ValueError as exc:
-            p.error(str(exc))
+        arguments.report_folder(p, args.out)
         report(args.out / "results.csv", lambda base: args.out / base, args.figure_format)
     else:
         sweep_options = dict(workers=args.workers, progress=sys.stderr.isatty(), force=args.force)

@@ -25,7 +25,7 @@ from dwmr.validation import Parser, parse_number, subset_of
 from dwmr.controllers import TRACKERS
 from dwmr.runs.spec import RunSpec
 from dwmr.runs.ensemble import LEGEND, cell, cell_text
-from dwmr.runs.sweep import read_table, report_folder, run_study, write_table
+from dwmr.runs.sweep import read_table, run_study, write_table
 from dwmr.versions import produced_by
 
 LAMBDA = 1.0  # rad/s, the sampling study's matched bandwidth
@@ -100,10 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     arguments.report(p, "only rewrite results.md from results.csv")
     args = p.parse_args(argv)
     if args.report:
-        try:  # the tables are rewritten only in a folder this study wrote
-            report_folder(args.out, p.prog)
-        except ValueError as exc:
-            p.error(str(exc))
+        arguments.report_folder(p, args.out)
         rows = read_table(args.out / "results.csv", ("max_position_error_true", "final_position_error_true"))
         (args.out / "results.md").write_text(markdown(rows))
         return 0
