@@ -163,11 +163,11 @@ def test_concurrent_writers_on_one_out_end_with_one_complete_run(cwd):
 def test_a_killed_writers_temporary_is_removed_by_the_next_run_into_that_folder(cwd, capsys):
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
-    stale = cwd / (folders.TEMP_PREFIX + "0123456789abcdef")
+    stale = cwd / folders._temp_name(cwd / "elsewhere", folders.TEMP_PREFIX)
     stale.mkdir()
     (stale / "signals.csv").write_text("k\n0\n")
     (stale / folders.MARKER).write_text(json.dumps({"format": folders.FORMAT, "version": 1, "complete": False,
-                                                    "name": "o", "files": {},
+                                                    "name": "elsewhere", "files": {},
                                                     "writer": {"pid": dead.pid, "host": os.uname().nodename}}))
     mine = cwd / ".dwmr-w-my-own-folder"  # a look-alike without dwmr's marker
     mine.mkdir()

@@ -29,20 +29,21 @@ def dead_pid() -> int:
     return p.pid
 
 
-def fake_temporary(folder: Path, name: str, pid: int) -> Path:
-    t = folder / name
+def fake_temporary(folder: Path, target: str, pid: int) -> Path:
+    """A temporary as a writer `pid` of run `target` leaves it while it writes."""
+    t = folder / folders._temp_name(Path(target), folders.TEMP_PREFIX)
     t.mkdir()
     (t / "signals.csv").write_text("k\n0\n")
     (t / folders.MARKER).write_text(json.dumps({"format": folders.FORMAT, "version": 1, "complete": False,
-                                               "name": "x", "files": {},
+                                               "name": target, "files": {},
                                                "writer": {"pid": pid, "host": os.uname().nodename}}))
     return t
 
 
 def test_a_sweep_removes_only_its_own_abandoned_temporaries(tmp_path):
     sweep(specs(1), tmp_path, workers=1, progress=False)
-    abandoned = fake_temporary(tmp_path, folders.TEMP_PREFIX + "a" * 16, dead_pid())
-    live = fake_temporary(tmp_path, folders.TEMP_PREFIX + "b" * 16, os.getpid())  # another writer, alive
+    abandoned = fake_temporary(tmp_path, "a", dead_pid())
+    live = fake_temporary(tmp_path, "b", os.getpid())  # another writer, alive
     users = tmp_path / ".my-Thesis.backup"
     users.mkdir()
     (users / "thesis.tex").write_text("x")
@@ -301,7 +302,7 @@ def test_a_second_ctrl_c_ends_at_once_and_the_study_resumes(study, tmp_path):
     assert f"{kept} finished and reused" in err
     assert len((tmp_path / "study" / "results.csv").read_text().splitlines()) == 21
     assert not (tmp_path / "study" / "results.partial.csv").exists()
-    assert json.loads((tmp_path / "study" / STUDY_MARKER).read_text())["partial"] == []
+    assert json.loads((tmp_path / "study" / STUDY_MARKER).read_text())["partial"] == {}
 
 
 @pytest.mark.slow

@@ -1,16 +1,19 @@
 """Folders written as one transaction: dwmr replaces or deletes only folders it can prove it wrote.
 
 A folder dwmr writes carries a marker, `.dwmr-run.json`, written last: the format and its
-version, `complete`, its writer, and the name and size of every file it holds; a folder is one
-dwmr wrote only if its marker says so and it holds nothing the marker does not list
-(`is_run_dir`).
+version, `complete`, its writer, and the name, size and sha256 of every file it holds; a folder
+is one dwmr wrote only if its marker says so, it holds nothing the marker does not list, and
+every entry is a plain file, not a folder or a link (`is_run_dir`). A marker is data from disk:
+names in it are trusted only as plain names inside its own folder.
 
 - A folder is written into a hidden temporary beside its target, `.dwmr-w-HASH`, whose marker
   (complete = false) names the writing process; that temporary is the claim on the target
   (`claim`): a second writer of the same target while the first is alive is refused with one
   line. A temporary whose writer is dead (killed, SIGKILL, power cut; `owner_alive`) is removed
   by the next writer into that folder (`remove_abandoned`), and so is one cut short before its
-  marker, if it holds nothing else; nothing else is ever removed.
+  marker, if it holds nothing else. Only names of dwmr's exact pattern (`.dwmr-w-` and 16 hex
+  digits, `.dwmr-old-`, 16 hex digits and a pid) whose marker names the target they hash from are
+  considered; a hidden folder of any other name is never touched.
 - The finished folder replaces the target by rename-aside then rename-in, under a lock on the
   parent folder (`parent_lock`), with Ctrl-C and SIGTERM held off between the two renames
   (`safe_replace`).
@@ -24,6 +27,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import socket
@@ -36,9 +40,11 @@ import numpy as np
 
 MARKER = ".dwmr-run.json"
 FORMAT = "dwmr-run"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: every file's sha256 beside its size; 1: sizes only (still recognised)
 TEMP_PREFIX = ".dwmr-w-"  # a run being written (its claim on the target)
 ASIDE_PREFIX = ".dwmr-old-"  # a replaced run, between the two renames of safe_replace
+_TEMP = re.compile(re.escape(TEMP_PREFIX) + r"[0-9a-f]{16}")
+_ASIDE = re.compile(re.escape(ASIDE_PREFIX) + r"([0-9a-f]{16})-([1-9][0-9]{0,9})")
 
 # ---------------------------------------------------------------- strict JSON
 
@@ -81,18 +87,55 @@ def read_marker(folder: Path) -> dict | None:
 
 
 def is_run_dir(folder: Path) -> bool:
-    """A real folder (not a link) whose marker says dwmr wrote it and that holds nothing else."""
+    """A real folder (not a link) whose marker says dwmr wrote it, that holds nothing else, and
+    whose every entry is a plain file (not a folder or a link): a folder dwmr may replace.
+    Whether its files are still as written is `file_changes`' question (a sweep's reuse)."""
+    return not run_dir_problem(folder)
+
+
+def run_dir_problem(folder: Path) -> str:
+    """"" for a run directory (is_run_dir); else why it is not one, in a few words."""
     folder = Path(folder)
     if folder.is_symlink() or not folder.is_dir():
-        return False
+        return "not a folder"
     marker = read_marker(folder)
     if marker is None:
-        return False
+        return f"no {MARKER} marker"
     try:
-        names = {p.name for p in folder.iterdir()}
-    except OSError:
-        return False
-    return names <= set(marker["files"]) | {MARKER}
+        entries = list(folder.iterdir())
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror})"
+    for p in entries:
+        if p.name != MARKER and p.name not in marker["files"]:
+            return f"holds {p.name}, which dwmr did not write"
+        if p.is_symlink() or not p.is_file():
+            return f"{p.name} is not a plain file"
+    return ""
+
+
+def file_record(path: Path) -> dict:
+    """What a marker lists of a file: its size and sha256."""
+    with open(path, "rb") as fh:
+        return {"size": os.fstat(fh.fileno()).st_size, "sha256": hashlib.file_digest(fh, "sha256").hexdigest()}
+
+
+def file_changes(folder: Path, files: dict) -> str:
+    """"" if every file of `files` (a marker's: name -> {size, sha256}; a size alone in a
+    version-1 marker) is in `folder` with that size and content; else the first that is not and
+    why, e.g. "signals.csv changed"."""
+    for name, listed in files.items():
+        path = folder / name
+        size = listed.get("size") if isinstance(listed, dict) else listed
+        try:
+            if path.is_symlink() or not path.is_file():
+                return f"{name} missing"
+            if path.stat().st_size != size:
+                return f"{name} truncated or changed"
+            if isinstance(listed, dict) and file_record(path)["sha256"] != listed.get("sha256"):
+                return f"{name} changed"
+        except OSError:
+            return f"{name} unreadable"
+    return ""
 
 
 # ---------------------------------------------------------------- writing: claim, replace
@@ -167,50 +210,67 @@ def remove_abandoned(folder: Path) -> list[Path]:
     set aside by a replacement that was killed between its two renames. Returns what it removed.
     Call with parent_lock(folder) held.
 
-    A temporary without a marker is a claim cut short between its mkdir and its marker (SIGKILL,
-    or a signal taken by another thread of the writer): `claim` makes both under the same lock,
-    so under that lock its writer is dead. It is removed only if it holds nothing but the marker's
-    partial file: then nothing in it can be anyone else's."""
+    Only a folder of dwmr's exact name pattern is considered, and only if its marker names the
+    target its name hashes from (an aside: and its writer's pid). A temporary without a marker
+    is a claim cut short between its mkdir and its marker (SIGKILL, or a signal taken by another
+    thread of the writer): `claim` makes both under the same lock, so under that lock its writer
+    is dead. It is removed only if it holds nothing but the marker's partial file: then nothing
+    in it can be anyone else's."""
     removed = []
     try:
         entries = list(Path(folder).iterdir())
     except OSError:
         return removed
     for p in entries:
-        if not (p.name.startswith((TEMP_PREFIX, ASIDE_PREFIX)) and p.is_dir() and not p.is_symlink()):
+        temp, aside = _TEMP.fullmatch(p.name), _ASIDE.fullmatch(p.name)
+        if not ((temp or aside) and p.is_dir() and not p.is_symlink()):
             continue
         marker = read_marker(p)
         if marker is None:
-            if p.name.startswith(TEMP_PREFIX) and _cut_short(p):
-                shutil.rmtree(p, ignore_errors=True)
+            if temp and _cut_short(p):
+                shutil.rmtree(p)
                 removed.append(p)
+            continue
+        name = marker.get("name")
+        prefix = TEMP_PREFIX if temp else ASIDE_PREFIX
+        if not (isinstance(name, str) and name == Path(name).name and name not in ("", ".", "..")
+                and p.name.startswith(_temp_name(Path(name), prefix))):
+            continue  # a copy, or a marker that does not belong to this name: not dwmr's to touch
+        if aside and (marker.get("writer") or {}).get("pid") != int(aside.group(2)):
             continue
         if owner_alive(marker):
             continue
-        if p.name.startswith(ASIDE_PREFIX):  # a finished run: put it back if its place is empty
-            target = p.parent / str(marker.get("name", ""))
-            if marker.get("name") and not target.exists() and not target.is_symlink():
-                os.rename(p, target)
-                continue
+        if aside:  # a finished run: put it back if its place is empty, else remove it if it is whole
             if not is_run_dir(p):
                 continue
-        shutil.rmtree(p, ignore_errors=True)
+            target = p.parent / name
+            if not target.exists() and not target.is_symlink():
+                os.rename(p, target)
+                continue
+        shutil.rmtree(p)
         removed.append(p)
     return removed
 
 
 def _cut_short(p: Path) -> bool:
-    """Whether the folder holds nothing, or only the partial marker `_write_marker` writes first."""
+    """Whether the folder holds nothing, or only the partial marker `write_marker` writes first."""
+    part = p / (MARKER + ".part")
     try:
-        return {e.name for e in p.iterdir()} <= {MARKER + ".part"} and not (p / (MARKER + ".part")).is_symlink()
+        return {e.name for e in p.iterdir()} <= {part.name} and (not part.exists() or
+                                                               (part.is_file() and not part.is_symlink()))
     except OSError:
         return False
 
 
 def write_marker(folder: Path, marker: dict) -> None:
+    """Write the marker whole or not at all (a full disk leaves no partial file behind)."""
     part = folder / (MARKER + ".part")
-    part.write_text(dumps(marker))
-    os.replace(part, folder / MARKER)
+    try:
+        part.write_text(dumps(marker))
+        os.replace(part, folder / MARKER)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            part.unlink()
 
 
 @contextlib.contextmanager
@@ -227,7 +287,7 @@ def claim(out: Path, new: bool = False) -> Iterator[Claim]:
     made: list[Path] = []
     tmp, fresh, claimed = None, False, False
     try:
-        with _signals_held():  # Ctrl-C waits until the claim is whole (then undoes it below)
+        with signals_held():  # Ctrl-C waits until the claim is whole (then undoes it below)
             try:
                 for p in reversed([parent, *parent.parents]):
                     if not p.exists():
@@ -285,7 +345,7 @@ def _remove_made(made: list[Path]) -> None:
 
 
 @contextlib.contextmanager
-def _signals_held() -> Iterator[None]:
+def signals_held() -> Iterator[None]:
     """Ctrl-C and SIGTERM wait until the block is done (main thread, POSIX)."""
     held = {signal.SIGINT, signal.SIGTERM}
     try:
@@ -307,7 +367,7 @@ def safe_replace(out: Path, tmp: Path, empty_only: bool = False) -> None:
     out, tmp = Path(out), Path(tmp)
     parent = tmp.parent
     aside = parent / (_temp_name(out, ASIDE_PREFIX) + f"-{os.getpid()}")
-    with parent_lock(parent), _signals_held():
+    with parent_lock(parent), signals_held():
         if out.is_symlink() or (out.exists() and not out.is_dir()):
             problem = "became a link or a file"
         elif out.is_dir() and any(out.iterdir()) and (empty_only or not is_run_dir(out)):
@@ -323,7 +383,12 @@ def safe_replace(out: Path, tmp: Path, empty_only: bool = False) -> None:
         if replaced:
             _write_marker_writer(out)  # the aside names this process: abandoned only if it dies
             os.rename(out, aside)
-        os.rename(tmp, out)  # replaces an empty folder atomically
+        try:
+            os.rename(tmp, out)  # replaces an empty folder atomically
+        except OSError:
+            if replaced:  # the old run goes back: --out is as it was
+                os.rename(aside, out)
+            raise
     if replaced:
         shutil.rmtree(aside, ignore_errors=True)
 

@@ -25,8 +25,8 @@ from pathlib import Path
 from dwmr.logs.metrics import FIGURES, compute_metrics
 from dwmr.logs.runlog import RunLog
 from dwmr.runs.ensemble import ROUNDOFF, figures as figures_spread
-from dwmr.runs.folders import FORMAT, FORMAT_VERSION, MARKER, Claim, claim, dumps, is_run_dir, owner, plain_json, \
-    read_marker, safe_replace, write_marker
+from dwmr.runs.folders import FORMAT, FORMAT_VERSION, MARKER, Claim, claim, dumps, file_changes, file_record, \
+    owner, plain_json, read_marker, run_dir_problem, safe_replace, write_marker
 from dwmr.versions import installed
 
 
@@ -64,14 +64,15 @@ def source_hash(package: Path) -> str:
 
 def verify_run(folder: Path, spec_config: dict | None = None, sources: dict | None = None) -> tuple[dict | None, str]:
     """(metrics, "") for a finished run whose marker is complete, whose files are all there with
-    the sizes written, whose spec and user source files (if given: RunSpec.user_sources) and code
+    the sizes and contents written (their sha256), whose spec and user source files (if given: RunSpec.user_sources) and code
     fingerprint match, and whose metrics.json parses; else (None, why not), e.g. "code changed",
     "metrics.json truncated or changed"."""
     folder = Path(folder)
     if not folder.exists() and not folder.is_symlink():
         return None, "not run yet"
-    if not is_run_dir(folder):
-        return None, "not a dwmr run directory"
+    problem = run_dir_problem(folder)
+    if problem:
+        return None, f"not a dwmr run directory ({problem})"
     marker = read_marker(folder)
     if marker.get("complete") is not True or marker.get("version") != FORMAT_VERSION:
         return None, "incomplete"
@@ -81,13 +82,9 @@ def verify_run(folder: Path, spec_config: dict | None = None, sources: dict | No
         return None, "code changed"
     if sources is not None and (marker.get("sources") or {}) != sources:
         return None, "a user source file changed"
-    for name, size in marker["files"].items():
-        try:
-            actual = (folder / name).stat().st_size
-        except OSError:
-            return None, f"{name} missing"
-        if actual != size:
-            return None, f"{name} truncated or changed"
+    changed = file_changes(folder, marker["files"])
+    if changed:
+        return None, changed
     try:
         metrics = json.loads((folder / "metrics.json").read_text())
     except (OSError, ValueError, UnicodeDecodeError):
@@ -127,14 +124,17 @@ def check_out(out, what: str = "--out") -> Path:
             empty = not any(full.iterdir())
         except OSError as exc:
             raise ValueError(f"{what} {shown}: cannot be read ({exc.strerror})") from None
-        if not (empty or is_run_dir(full)):
-            raise ValueError(f"{what} {shown}: a folder that is not a dwmr run directory (no {MARKER} marker, "
-                             f"or files dwmr did not write); name a new folder")
+        problem = "" if empty else run_dir_problem(full)
+        if problem:
+            raise ValueError(f"{what} {shown}: a folder that is not a dwmr run directory ({problem}); "
+                             f"name a new folder")
     base = _existing_ancestor(full.parent)
     if not base.is_dir():
         raise ValueError(f"{what} {shown}: {base} is not a folder")
     if not os.access(base, os.W_OK | os.X_OK):
         raise ValueError(f"{what} {shown}: cannot create a folder in {base} (permission denied)")
+    if ".." in out.parts[:-1]:  # `r/../r`: r is renamed aside mid-way, so name the parent without walking r
+        out = Path(os.path.realpath(out.parent)) / out.name
     return out
 
 
@@ -185,9 +185,9 @@ def default_out(spec_config: dict, root: Path = Path("runs")) -> Path:
 # ---------------------------------------------------------------- writing: finish
 
 def finish(c: Claim, spec_config: dict | None, sources: dict | None = None) -> None:
-    """Seal the temporary (its marker, complete, listing every file and its size) and put it at
+    """Seal the temporary (its marker, complete, listing every file, its size and sha256) and put it at
     `c.out` with safe_replace."""
-    files = {p.name: p.stat().st_size for p in sorted(c.tmp.iterdir()) if p.name != MARKER}
+    files = {p.name: file_record(p) for p in sorted(c.tmp.iterdir()) if p.name != MARKER}
     write_marker(c.tmp, {"format": FORMAT, "version": FORMAT_VERSION, "complete": True, "name": c.out.name,
                           "writer": owner(), "spec": spec_hash(spec_config), "code": code_fingerprint(),
                           "sources": sources or {}, "files": files})

@@ -166,13 +166,14 @@ def sweep(
             if done is not None:
                 rows[i] = flat_row(spec, done, d)
                 continue
+            problem = folders.run_dir_problem(d) if why != "not run yet" else ""
+            if problem:  # not dwmr's, or no longer as dwmr wrote it: never replaced
+                rows[i] = flat_row(spec, {"failure": f"{d} exists and is not a dwmr run directory ({problem}); "
+                                                     f"move it away to run this spec"}, d)
+                continue
             if why != "not run yet":
                 redo[why] += 1
-            if d.exists() and not folders.is_run_dir(d):  # not dwmr's: never replaced
-                rows[i] = flat_row(spec, {"failure": f"{d} exists and is not a dwmr run directory; "
-                                                     f"move it away to run this spec"}, d)
-            else:
-                todo.append(i)
+            todo.append(i)
         if progress or redo or len(todo) < len(first):
             _say(f"{len(first)} runs: {len(first) - len(todo)} finished and reused, {len(todo)} to run"
                  + (f" (recomputed: {', '.join(f'{n} {why}' for why, n in sorted(redo.items()))})" if redo else ""))
@@ -243,7 +244,10 @@ def _bar(total: int, enabled: bool):
 
 
 def _worker_init(parent: int) -> None:
-    """A worker ignores Ctrl-C (the sweep decides) and dies with the sweep's process."""
+    """A worker ignores Ctrl-C (the sweep decides) and dies with the sweep's process.
+
+    It ignores Ctrl-C from its first instruction (`_spawning`), so a Ctrl-C to the whole process
+    group during its start-up prints no KeyboardInterrupt traceback from the middle of an import."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         with contextlib.suppress(Exception):
@@ -277,10 +281,12 @@ def _run_processes(jobs, index, workers, address):
             yield i, _run_one(*job)
         return
     ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx,
-                               initializer=_worker_init, initargs=(os.getpid(),))
+    pool = None
     try:
-        futures = {pool.submit(_run_one, *job): i for i, job in zip(index, jobs)}
+        with _spawning():
+            pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx,
+                                       initializer=_worker_init, initargs=(os.getpid(),))
+            futures = {pool.submit(_run_one, *job): i for i, job in zip(index, jobs)}
         for fut in as_completed(futures):
             i = futures[fut]
             try:
@@ -290,9 +296,27 @@ def _run_processes(jobs, index, workers, address):
                 yield i, flat_row(spec, {"failure": "BrokenProcessPool: the worker process died (out of memory, "
                                                     "or killed)"}, run_dir)
     except BaseException:
-        _stop_pool(pool)
+        if pool is not None:
+            _stop_pool(pool)
         raise
     pool.shutdown(wait=True)
+
+
+@contextlib.contextmanager
+def _spawning() -> Iterator[None]:
+    """The processes started in the block ignore Ctrl-C from their start (an ignored signal stays
+    ignored across exec; a blocked mask is not inherited by spawn). This process's own Ctrl-C or
+    SIGTERM meanwhile is held (a blocked signal stays pending even while ignored) and taken when
+    the block ends."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    with folders.signals_held():
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, old)
 
 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
@@ -405,7 +429,7 @@ def study_folder(out: Path, study: str) -> Path:
     try:
         out.mkdir(parents=True, exist_ok=True)
         if _study_marker(out) is None:
-            _write_study_marker(out, {"format": "dwmr-study", "study": study, "partial": []})
+            _write_study_marker(out, {"format": "dwmr-study", "study": study, "partial": {}})
     except OSError as exc:
         raise ValueError(f"--out {out}: cannot create a folder there ({exc.strerror})") from None
     return out
@@ -425,6 +449,17 @@ def _study_marker(out: Path) -> dict | None:
     except (OSError, ValueError):
         return None
     return m if isinstance(m, dict) and m.get("format") == "dwmr-study" else None
+
+
+def _partial_tables(marker: dict) -> dict[str, str]:
+    """The partial tables a study marker lists (name -> sha256 as written) that may be removed: plain
+    `.partial.` names in the folder itself. A marker is data from disk: a list (no hashes), a path
+    or a name of any other shape proves nothing, and is left alone."""
+    listed = marker.get("partial")
+    if not isinstance(listed, dict):
+        return {}
+    return {n: h for n, h in listed.items() if isinstance(n, str) and isinstance(h, str) and n == Path(n).name
+            and not n.startswith(".") and ".partial." in n}
 
 
 def _write_study_marker(out: Path, marker: dict) -> None:
@@ -471,15 +506,17 @@ def run_study(prog: str, out: Path, specs: list[RunSpec], labels: list[dict], ta
     if finished:
         tables(finished, name)
     if suffix:
-        marker["partial"] = sorted(set(marker.get("partial", [])) | set(written))
+        marker["partial"] = {**_partial_tables(marker),
+                             **{n: folders.file_record(out / n)["sha256"] for n in written if (out / n).is_file()}}
         _write_study_marker(out, marker)
         print(f"{prog}: interrupted: {len(finished)} of {len(rows)} runs finished and kept in {out / 'runs'}; "
               f"partial tables {out}/*.partial.*; run the same command again to resume", file=sys.stderr)
         return 128 + signum
-    for stale in marker.get("partial", []):  # this study's own partial tables, now superseded
-        with contextlib.suppress(FileNotFoundError):
-            (out / stale).unlink()
-    marker["partial"] = []
+    for stale, digest in _partial_tables(marker).items():  # this study's own partial tables, now superseded
+        path = out / stale
+        if path.is_file() and not path.is_symlink() and folders.file_record(path)["sha256"] == digest:
+            path.unlink()
+    marker["partial"] = {}
     _write_study_marker(out, marker)
     failed = sum(1 for r in finished if r["failure"])
     print(f"{len(finished)} runs ({failed} failed): {', '.join(str(out / w) for w in written[:3])}")

@@ -702,8 +702,12 @@ def write_rrd(path: Path, log: RunLog, metrics: dict | None = None, video: Path 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4())
+    # The recording is encoded in memory and written by Python, not by rerun's file sink: on a full
+    # disk that sink blocks in its flush and holds off Ctrl-C and SIGTERM; a write from here fails
+    # with one OSError. It is the recording `rec.save` writes, footer included.
+    stream = rec.binary_stream()
     with rec:
-        rec.save(path, default_blueprint=build_blueprint(log, video=video is not None))
+        rec.send_blueprint(build_blueprint(log, video=video is not None), make_active=False, make_default=True)
         recorder = Recorder(rec)
         recorder.send(log, final=True)
         recorder.finish(log, metrics)
@@ -712,6 +716,7 @@ def write_rrd(path: Path, log: RunLog, metrics: dict | None = None, video: Path 
 
             log_video(rec, video, log)
     rec.disconnect()
+    path.write_bytes(stream.read(flush=True) or b"")
 
 
 DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"  # rerun's own default (a viewer's or `rerun --serve-grpc`'s)
