@@ -3,8 +3,9 @@ options, gains, parameters and fields given as data.
 
 Bad input ends with one line naming the option and what is allowed, and exit status 2: the
 parser prints no usage block, and the types below reject what argparse and Python would accept
-silently. A number is plain decimal or scientific notation (`0.5`, `-5e-2`, `3`), nothing else:
-not `0_5` (Python's digit separator), `nan`, `inf`, `0x10` or an empty string. A value that is
+silently. A number is plain decimal or scientific notation (`0.5`, `-5e-2`, `3`) in ASCII digits,
+nothing else: not `0_5` (Python's digit separator), `nan`, `inf`, `0x10`, an empty string or
+another script's digits (`٠.٥`, `０.５`, which Python's float() takes). A value that is
 a number or a comma list of numbers is a value even when it starts with `-` (`--init-error
 -0.05,0,0`), never taken for an option.
 
@@ -23,9 +24,11 @@ from typing import Any
 
 import numpy as np
 
-_UNSIGNED = r"(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?"
+# ASCII digits only: Python's \d and float() also take other scripts' digits (٠.٥, ０.５)
+_UNSIGNED = r"(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
 NUMBER = re.compile(rf"[+-]?{_UNSIGNED}")
-INTEGER = re.compile(r"[+-]?\d+")
+INTEGER = re.compile(r"[+-]?[0-9]+")
+DIGITS = re.compile(r"[0-9]+")
 # a token that is a number or a comma list of them is a value, even when it starts with "-"
 _NUMERIC_TOKEN = re.compile(rf"^-{_UNSIGNED}(?:,\s*[+-]?{_UNSIGNED})*$")
 

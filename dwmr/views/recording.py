@@ -74,6 +74,7 @@ from dwmr.model import geometry as geo
 from dwmr.views import drawing
 from dwmr.views.display import has_display
 from dwmr.logs.runlog import GrowingLog, RunLog
+from dwmr.validation import DIGITS
 
 APP_ID = "dwmr"
 
@@ -724,7 +725,7 @@ def grpc_url(text: str) -> str:
     (on this machine, as `rerun --connect` takes it); empty: DEFAULT_URL. ValueError naming
     --connect otherwise."""
     text = str(text).strip() or DEFAULT_URL
-    if text.isdigit():
+    if DIGITS.fullmatch(text):
         text = f"rerun+http://127.0.0.1:{text}/proxy"
     url = urllib.parse.urlsplit(text)
     try:

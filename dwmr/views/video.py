@@ -38,6 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dwmr.validation import DIGITS
+
 VIEWS = ("tracking", "top")
 TRACK_CAMERA = "track"  # models/dwmr.xml
 REFERENCE_RGBA = (0.02, 0.02, 0.02, 1.0)  # black on the grey floor, wider than the true path under it
@@ -83,7 +85,7 @@ class VideoOptions:
             kw["fps"] = fps
         if size is not None:
             w, x, h = size.partition("x")
-            if not (x and w.isdigit() and h.isdigit()):
+            if not (x and DIGITS.fullmatch(w) and DIGITS.fullmatch(h)):
                 raise ValueError(f"--video-size must be WIDTHxHEIGHT in pixels (e.g. 640x360), got {size!r}")
             kw["width"], kw["height"] = int(w), int(h)
         if views is not None:
