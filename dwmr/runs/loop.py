@@ -4,12 +4,17 @@ At each sample k: read the plant's measured pose, let the controller act, hold (
 Row k of the log holds the state the controller used at k, its output, and what happened in the
 plant over [kT, (k+1)T) (so the plant also runs the sample after the path's last one, with the
 reference at rest). A failure (a singular state, a plant leaving the floor) ends the run with
-the rows logged so far and the reason, never an exception in the caller's face.
+the rows logged so far and the reason, never an exception in the caller's face. So does whatever
+a part's own code raises during the run (a user's controller raising KeyError, or calling
+sys.exit, at sample k), and an action that is not one: u1 or u2 not a finite number, a column
+value that is neither a number nor a string.
 """
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -53,26 +58,23 @@ def run(
 
     def describe() -> dict:
         return {**(config or {}),
-                "controller": {"controller": name, **controller.describe(), "columns": list(columns),
-                               **({"units": units} if units else {})},
-                "plant": plant.describe(),
+                "controller": {"controller": name, **description(controller, f"controller {name}"),
+                               "columns": list(columns), **({"units": units} if units else {})},
+                "plant": description(plant, f"plant {plant.name}"),
                 "reference": {"path": reference.name, "T": T, "samples": reference.last + 1,
                               "geometry": reference.geometry},
                 "init_error": error.tolist()}
 
     wall = time.perf_counter()
     measured, true = plant.reset(reference.poses[0] + error)
-    controller.reset(reference, measured)
     # a run that fails in its first sample still has every generic and declared column
     log = GrowingLog(config=describe(), T=T, columns=(*GENERIC_COLUMNS[:5], *columns, *GENERIC_COLUMNS[5:]),
                      controller_columns=columns, trace_columns=plant.trace_columns, reference=reference)
     try:
+        calling(f"controller {name}'s reset", controller.reset, reference, measured)
         for k in range(reference.last + 1):
-            action = controller.act(k, measured)
-            if action.columns.keys() != declared:
-                raise ControlFailure(k, f"controller {name} returned columns {sorted(action.columns)}, "
-                                        f"it declares {sorted(declared)}")
-            row, hold = step(k, action, columns, plant, reference, measured, true)
+            action = checked(calling(f"controller {name}", controller.act, k, measured), k, name, declared)
+            row, hold = calling(f"plant {plant.name}", step, k, action, columns, plant, reference, measured, true)
             if k == 0 and declared & set(hold.extras):
                 raise ValueError(f"controller {name} declares plant column(s) "
                                  f"{sorted(declared & set(hold.extras))}")
@@ -82,18 +84,92 @@ def run(
             measured, true = hold.measured, hold.true
             if observe is not None:
                 observe(log)
-    except (ControlFailure, PlantFailure) as exc:  # both name the sample: "sample k: why"
-        n = log.samples
-        log.failure = str(exc) if isinstance(exc, ControlFailure) else f"sample {n}: {exc}"
-        log.events.append(Event(k=n, t=n * T, kind="failure", message=log.failure))
+    except (ControlFailure, PlantFailure, PartRaised) as exc:  # each names the sample: "sample k: why"
+        _fail(log, str(exc) if isinstance(exc, ControlFailure) else f"sample {log.samples}: {exc}")
     log.wall_s = time.perf_counter() - wall
-    log.config = describe()  # as the parts describe themselves at the end
+    try:
+        log.config = describe()  # as the parts describe themselves at the end
+    except ValueError as exc:  # ... or as they did at the start, when they no longer can
+        if log.failure is None:
+            _fail(log, f"after sample {log.samples - 1}: {exc}")
     return log.log()
+
+
+class PartRaised(RuntimeError):
+    """A part's own code raised something other than a ControlFailure or PlantFailure during the
+    run: the run fails at that sample (its rows kept), the message names the part and the exception."""
+
+
+def calling(who: str, fn: Callable, *args: Any) -> Any:
+    """fn(*args), code of a run's part (a user's controller or plant): what it raises, SystemExit
+    included, becomes a PartRaised naming `who`; a failure, Ctrl-C and SIGTERM pass as they are."""
+    try:
+        return fn(*args)
+    except (ControlFailure, PlantFailure):
+        raise
+    except (Exception, SystemExit) as exc:  # a controller's sys.exit(0) must not end dwmr with status 0
+        raise PartRaised(f"{who} raised {type(exc).__name__}: {exc}") from exc
+
+
+def checked(action: Any, k: int, name: str, declared: set[str]) -> Action:
+    """The controller's action at sample k, or a ControlFailure saying what is wrong with it."""
+    if not isinstance(action, Action):
+        raise ControlFailure(k, f"controller {name} returned {type(action).__name__} {_short(action)}, "
+                                f"not an Action(u1, u2, columns) (dwmr.controllers.base)")
+    for which, u in (("u1", action.u1), ("u2", action.u2)):
+        if not (_scalar(u) and math.isfinite(float(u))):
+            raise ControlFailure(k, f"controller {name} returned {which} = {_short(u)}: it must be a finite number")
+    if not isinstance(action.columns, dict) or action.columns.keys() != declared:
+        raise ControlFailure(k, f"controller {name} returned columns "
+                                f"{sorted(action.columns) if isinstance(action.columns, dict) else _short(action.columns)}, "
+                                f"it declares {sorted(declared)}")
+    for column, value in action.columns.items():
+        if not (isinstance(value, str) or _scalar(value)):
+            raise ControlFailure(k, f"controller {name} returned {column} = {_short(value)}: a column's value "
+                                    f"must be a number or a string")
+    return action
+
+
+def _scalar(value: Any) -> bool:
+    """A real number (Python's or numpy's, not a bool, a string or an array of several)."""
+    if isinstance(value, (bool, np.bool_, str, bytes)) or np.ndim(value) != 0:
+        return False
+    try:
+        float(value)
+    except (TypeError, ValueError):
+        return False
+    return not np.iscomplexobj(value)
+
+
+def _short(value: Any, width: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+def _fail(log: GrowingLog, reason: str) -> None:
+    log.failure = reason
+    n = log.samples
+    log.events.append(Event(k=n, t=n * log.T, kind="failure", message=reason))
+
+
+def description(part: Any, who: str) -> dict:
+    """part.describe(), a JSON-like dict (ValueError naming `who` if it raises or is not a dict)."""
+    try:
+        described = part.describe()
+    except (Exception, SystemExit) as exc:
+        raise ValueError(f"{who}: describe() raised {type(exc).__name__}: {exc}") from exc
+    if not isinstance(described, dict):
+        raise ValueError(f"{who}: describe() must return a dict of its options, got {_short(described)}")
+    return described
 
 
 def controller_columns(controller: Controller) -> tuple[str, ...]:
     """The controller's declared columns, checked: distinct names, none of them a generic one."""
-    columns = getattr(controller, "columns", None)
+    try:
+        columns = getattr(controller, "columns", None)
+    except Exception as exc:  # a user's property
+        raise ValueError(f"controller {getattr(controller, 'name', controller)!r}: reading its columns raised "
+                         f"{type(exc).__name__}: {exc}") from exc
     if isinstance(columns, str) or not isinstance(columns, (tuple, list)) or \
             not all(isinstance(c, str) and c for c in columns):
         raise ValueError(f"controller {getattr(controller, 'name', controller)!r} must declare `columns`, "

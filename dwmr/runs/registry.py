@@ -14,8 +14,12 @@ every registry accepts a factory of your own:
     my_law.py:MyLaw        a Python file (relative to the current folder, or absolute)
     mypkg.laws:MyLaw       an importable module
 
-An option that the factory does not take is a ValueError naming it, never ignored. Add a
-built-in by one `add` line below; a user's own code can also call `CONTROLLERS.add(...)`.
+An option that the factory does not take is a ValueError naming it, never ignored; so is
+anything else a factory raises while it builds its part (a user's class raising RuntimeError,
+`--controller os:getcwd`, a file calling sys.exit), and a factory that gives something without
+the part's interface (`act`, `reset`, `describe` of a controller; `hold`, `reset`, `describe` of a
+plant; a Reference for a path). Add a built-in by one `add` line below; a user's own code can also
+call `CONTROLLERS.add(...)`.
 """
 from __future__ import annotations
 
@@ -44,10 +48,11 @@ class Entry:
 class Registry:
     """Named factories of one kind of part ("controller", "plant", "path")."""
 
-    def __init__(self, kind: str, fallback: str | None = None, also: str = ""):
+    def __init__(self, kind: str, fallback: str | None = None, also: str = "", interface: tuple[str, ...] = ()):
         """fallback: "module:function" giving the factory of a name that is not registered (or None
-        when it is not such a name), e.g. a path file; `also` says what those names are, for errors."""
-        self.kind = kind
+        when it is not such a name), e.g. a path file; `also` says what those names are, for errors;
+        interface: the attributes every part of this kind has (checked on what a factory gives)."""
+        self.kind, self.interface = kind, interface
         self._entries: dict[str, Entry] = {}
         self._fallback, self._also = fallback, also
 
@@ -105,9 +110,21 @@ class Registry:
         return factory
 
     def create(self, name: str, T: float, options: dict | None = None) -> Any:
-        """factory(T, **options), with unknown options refused by name."""
+        """factory(T, **options), with unknown options refused by name; what else the factory
+        raises, and a part without this kind's interface, is a ValueError naming the part."""
         options = dict(options or {})
-        return self.check(name, options)(T, **options)
+        factory = self.check(name, options)
+        try:
+            part = factory(T, **options)
+        except ValueError:
+            raise
+        except (Exception, SystemExit) as exc:  # a factory's TypeError, a user's RuntimeError or sys.exit
+            raise ValueError(f"{self.kind} {name}: building it raised {type(exc).__name__}: {exc}") from exc
+        missing = [a for a in self.interface if not hasattr(part, a)]
+        if missing:
+            raise ValueError(f"{self.kind} {name} gave a {type(part).__name__}, which has no {missing[0]!r}: "
+                             f"not a {self.kind} (it has {', '.join(self.interface)})")
+        return part
 
     def listing(self) -> str:
         """One line per entry, "name (options): summary", for --help."""
@@ -201,13 +218,13 @@ def _load_file(path: Path, kind: str, target: str):
     sys.modules[name] = module  # before executing: dataclasses and pickling look the module up
     try:
         spec.loader.exec_module(module)
-    except Exception as exc:  # the user's file: one line saying what went wrong where
+    except (Exception, SystemExit) as exc:  # the user's file: one line saying what went wrong where
         del sys.modules[name]
         raise ValueError(f"--{kind} {target!r}: importing {path.name} raised {type(exc).__name__}: {exc}") from exc
     return module
 
 
-CONTROLLERS = Registry("controller")
+CONTROLLERS = Registry("controller", interface=("act", "reset", "describe"))
 CONTROLLERS.add("exact", "dwmr.controllers.paper:exact_design",
                 "the paper's commuted exact design, laws w and w~ (eqs. 13-21)")
 CONTROLLERS.add("euler", "dwmr.controllers.euler:EulerController",
@@ -229,12 +246,13 @@ CONTROLLERS.add("lqr", "dwmr.controllers.lqr:LQRSteering",
 CONTROLLERS.add("mpc", "dwmr.controllers.mpc:LinearMPC",
                 "linear time-varying MPC on the exact discrete model, wheel-speed limits")
 
-PLANTS = Registry("plant")
+PLANTS = Registry("plant", interface=("hold", "reset", "describe"))
 PLANTS.add("mujoco", "dwmr.plants.prototype.plant:MujocoPlant.from_options",
            "the Section 5.1 prototype in MuJoCo; option groups model, inner_loop, faults")
 PLANTS.add("kinematic", "dwmr.plants.base:KinematicPlant", "the exact discrete model (eq. 5), measured perfectly")
 
-PATHS = Registry("path", fallback="dwmr.model.paths.tracks:file_factory", also="a path file .csv/.toml/.json, ")
+PATHS = Registry("path", fallback="dwmr.model.paths.tracks:file_factory", also="a path file .csv/.toml/.json, ",
+                 interface=("poses", "inputs", "last"))
 PATHS.add("paper", "dwmr.model.references:paper_path", "Section 5.2: line, quarter circle, line (70 s)")
 PATHS.add("circle", "dwmr.model.references:circle", "one full circle from rest to rest")
 PATHS.add("figure8", "dwmr.model.references:figure8", "a lemniscate of Gerono")
