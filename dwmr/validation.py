@@ -264,8 +264,10 @@ def in_range(name: str, v: Any, lo: float, hi: float, unit: str, lo_open: bool =
         raise ValueError(f"{name} must be in {rng} {unit}, got {v!r}".rstrip())
 
 
-def positive_options(path: str, opts: dict, *names: str) -> None:
-    """The named options of a path must be > 0 (ValueError naming the first that is not)."""
-    for n in names:
-        if not opts[n] > 0:
-            raise ValueError(f"path option {n} of {path!r} must be > 0, got {opts[n]}")
+def positive_options(path: str, **values: Any) -> None:
+    """Options of a path that must be finite numbers > 0 (ValueError naming the first that is not:
+    a string, a bool, 0, inf)."""
+    for n, v in values.items():
+        x = v.item() if isinstance(v, np.generic) else v
+        if isinstance(x, bool) or not isinstance(x, Real) or not (math.isfinite(x) and x > 0):
+            raise ValueError(f"path option {n} of {path!r} must be a finite number > 0, got {v!r}")

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dwmr.validation import NUMBER
+
 SUFFIXES = (".csv", ".toml", ".json")
 COLUMNS = ("x", "y", "v")
 CUSP_DEG = 120.0  # a turn sharper than this between consecutive chords is a cusp: the robot would stop
@@ -94,6 +96,8 @@ def _structured(text: str, where: str, suffix: str):
         raise PathFileError(f"{where}: not valid TOML ({exc})") from None
     except json.JSONDecodeError as exc:
         raise PathFileError(f"{where}, row {exc.lineno}: not valid JSON ({exc.msg})") from None
+    except RecursionError:
+        raise PathFileError(f"{where}: nested too deeply to read (waypoints are a list of [x, y] rows)") from None
     if not isinstance(data, dict) or "waypoints" not in data:
         raise PathFileError(f"{where}: missing 'waypoints', a list of [x, y] or [x, y, v] rows")
     points = data.pop("waypoints")
@@ -114,13 +118,21 @@ def _number(cell, where: str, row: int, name: str) -> float:
         raise PathFileError(f"{where}, row {row}: {name} must be a number, got {cell!r}")
     try:
         value = float(cell)
-    except (TypeError, ValueError):
-        raise PathFileError(f"{where}, row {row}: {name} must be a number, got {cell!r}") from None
+    except (TypeError, ValueError, OverflowError):  # a JSON integer of 400 digits overflows
+        raise PathFileError(f"{where}, row {row}: {name} must be a number, got {_short(cell)}") from None
     if not math.isfinite(value):
         raise PathFileError(f"{where}, row {row}: {name} must be finite, got {cell!r}")
+    if isinstance(cell, str) and not NUMBER.fullmatch(cell):  # float() also takes 0_5 and ٠.٥
+        raise PathFileError(f"{where}, row {row}: {name} must be a number in plain decimal or scientific "
+                            f"notation (ASCII digits), got {cell!r}")
     if name == "v" and value <= 0:
         raise PathFileError(f"{where}, row {row}: v must be > 0 m/s (the path starts and ends at rest by itself), got {cell!r}")
     return value
+
+
+def _short(cell, width: int = 40) -> str:
+    text = repr(cell)
+    return text if len(text) <= width else f"{text[:width - 3]}... ({len(text)} characters)"
 
 
 def check(raw: RawFile, closed: bool | None = None) -> Waypoints:

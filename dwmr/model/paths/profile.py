@@ -22,6 +22,7 @@ from dwmr.model.paths.curve import Curve
 from dwmr.model.geometry import NOMINAL
 
 GRID_M = 0.002  # profile grid spacing (at most), m
+MAX_LENGTH_M = 2000.0  # a path's length (all its laps): 1e6 grid cells, about 0.3 GB while its profile is computed
 FINE = 4  # curvature samples per grid cell
 
 
@@ -141,6 +142,9 @@ def fastest(curve: Curve, length: float, limits: Limits, caps: tuple[np.ndarray,
 
     caps: (s, v) speeds at waypoints over one lap, interpolated linearly in s between them.
     """
+    if not length <= MAX_LENGTH_M:  # checked before the grid is allocated (also inf and nan)
+        raise ValueError(f"the path is {length:.6g} m long (all its laps): allowed at most {MAX_LENGTH_M:g} m "
+                         f"(its speed profile is computed on a {grid * 1000:g} mm grid in memory)")
     n = max(8, math.ceil(length / grid))
     s = np.linspace(0.0, length, n + 1)
     fine = np.linspace(0.0, length, FINE * n + 1)
@@ -160,7 +164,9 @@ def fastest(curve: Curve, length: float, limits: Limits, caps: tuple[np.ndarray,
         # averaging s(t) over tau moves each point by at most v_max tau along the path: the speed
         # limit is tightened to the smallest within that distance, so the average obeys the true one
         smoothing = (limits.a_max + limits.decel) / limits.j_max
-        w = math.ceil(limits.v_max * smoothing / (length / n))
+        # a window wider than the path is the whole path (v_max = 1e300: no huge padding)
+        reach = limits.v_max * smoothing / (length / n)
+        w = math.ceil(reach) if reach < n else n
         padded = np.concatenate([np.full(w, cell[0]), cell, np.full(w, cell[-1])])
         cell = np.lib.stride_tricks.sliding_window_view(padded, 2 * w + 1).min(axis=1)
     if caps is not None:  # a waypoint's speed below both of its neighbours' is a kink inside a cell
@@ -175,7 +181,14 @@ def fastest(curve: Curve, length: float, limits: Limits, caps: tuple[np.ndarray,
     v2 = np.minimum.accumulate(node**2 - 2 * limits.a_max * s) + 2 * limits.a_max * s
     back = (length - s)[::-1]
     v2 = np.minimum(v2, (np.minimum.accumulate(node[::-1] ** 2 - 2 * limits.decel * back) + 2 * limits.decel * back)[::-1])
-    return SpeedProfile(s, np.sqrt(np.clip(v2, 0.0, None)), smoothing)
+    v = np.sqrt(np.clip(v2, 0.0, None))
+    # v^2 below the round-off of 2 a s (v_max = 1e-100 m/s) is 0: a cell the robot would never leave
+    stall = np.flatnonzero(~(v[:-1] + v[1:] > 0))
+    if len(stall):
+        raise ValueError(f"the path's speed profile stops at s = {s[stall[0]]:.4g} m: its limits (v_max = "
+                         f"{limits.v_max:g} m/s, a_max = {limits.a_max:g} m/s^2) are too far apart to resolve "
+                         f"over {length:.4g} m in double precision; raise v_max")
+    return SpeedProfile(s, v, smoothing)
 
 
 def _caps(s: np.ndarray, caps: tuple[np.ndarray, np.ndarray], curve: Curve) -> np.ndarray:

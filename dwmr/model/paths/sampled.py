@@ -23,13 +23,13 @@ import numpy as np
 from dwmr.model.kinematics import psi
 from dwmr.model.paths.curve import Curve, _wrap
 from dwmr.model.paths.profile import SpeedProfile
-from dwmr.model.references import Reference
+from dwmr.model.references import Reference, sample_count
 
 
 def on_curve(name: str, T: float, curve: Curve, profile: SpeedProfile, geometry: dict) -> Reference:
     """The reference: one sample at rest, then the trajectory sampled at t = jT until it is at rest at
     the end; `rates` are the continuous trajectory's (v, kappa v, v_dot) at the sample instants."""
-    m = math.ceil(profile.duration / T - 1e-9)
+    m = math.ceil(sample_count(profile.duration, T, f"path {name!r}") - 1e-9)
     if m < 2:
         raise ValueError(f"--T = {T} s is too long for the {profile.duration:.3g} s path {name!r}: "
                          f"allowed T <= {profile.duration / 2:.3g} s")

@@ -22,7 +22,7 @@ from dwmr.model.paths.curve import Curve, smooth_turns, spline
 from dwmr.model.paths.profile import Limits, fastest
 from dwmr.model.paths.sampled import on_curve
 from dwmr.model.references import Reference
-from dwmr.validation import positive_options
+from dwmr.validation import parse_number, positive_options
 
 NULLABLE = ("d_max", "wheel_max", "j_max", "duration", "closed")  # `none`: no such limit (or: decide)
 
@@ -40,9 +40,9 @@ def _value(name: str, value, default):
         if text in ("false", "0", "no"):
             return False
         raise ValueError(f"path option {name} must be true or false, got {value!r}")
-    try:
-        number = float(value) if not isinstance(value, bool) else math.nan
-    except (TypeError, ValueError):
+    try:  # text as the command line reads numbers (ASCII digits, no 0_5); 10**400 overflows
+        number = parse_number(value) if isinstance(value, str) else float(value) if not isinstance(value, bool) else math.nan
+    except (TypeError, ValueError, OverflowError):
         number = math.nan
     if not math.isfinite(number):
         raise ValueError(f"path option {name} must be a finite number, got {value!r}")
@@ -94,7 +94,7 @@ def _track(name: str, build: Callable[[dict], Curve], options: dict, closed: boo
 
     def factory(T: float, **given) -> Reference:
         opts = resolve(name, given, accepted)
-        positive_options(name, opts, *options)
+        positive_options(name, **{k: opts[k] for k in options})
         geometry = {"track": name, **{k: opts[k] for k in options}}
         return curve_reference(name, T, build(opts), opts, geometry)
 
