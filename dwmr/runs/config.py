@@ -70,8 +70,9 @@ def read_spec_fields(path: Path) -> dict:
 
 
 def read_grid(path: Path) -> list:
-    """The RunSpecs of a study grid file: every combination of the [grid] lists."""
-    from dwmr.runs.spec import RunSpec
+    """The RunSpecs of a study grid file: every combination of the [grid] lists, each one's parts
+    built once (spec.check_parts) so that a bad value in any cell is refused before the first run."""
+    from dwmr.runs.spec import RunSpec, check_parts
 
     path = Path(path)
     if not path.is_file():
@@ -83,7 +84,7 @@ def read_grid(path: Path) -> list:
     for key, values in axes.items():
         if not (isinstance(values, list) and values):
             raise ValueError(f"grid {path}: [grid] {key} must be a non-empty list, got {values!r}")
-    specs = []
+    specs, built = [], set()
     for combination in itertools.product(*axes.values()):
         run = copy.deepcopy(fields)
         for key, value in zip(axes, combination):
@@ -93,6 +94,7 @@ def read_grid(path: Path) -> list:
                 raise ValueError(f"grid {path}: [grid] {exc}") from None
         try:
             specs.append(RunSpec.from_config(relative_to(run, path.parent)))
+            check_parts(specs[-1], built)
         except ValueError as exc:
             where = ", ".join(f"{k} = {v!r}" for k, v in zip(axes, combination))
             raise ValueError(f"grid {path}, run {where}: {exc}") from None

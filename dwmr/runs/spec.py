@@ -195,6 +195,19 @@ def build(spec: RunSpec):
     return controller, plant, reference
 
 
+def check_parts(spec: RunSpec, built: set) -> None:
+    """Build the spec's path, plant and controller, each once per distinct configuration (`built`
+    remembers them across calls: a grid's runs share most of theirs), so that a bad option value is
+    a ValueError before any run, not a failed run in a study's table."""
+    for registry, name, options in ((PATHS, spec.path, spec.path_options),
+                                    (PLANTS, spec.plant, spec.plant_effective_options()),
+                                    (CONTROLLERS, spec.controller, spec.controller_kwargs())):
+        key = (registry.kind, name, spec.T, json.dumps(options, sort_keys=True, default=repr))
+        if key not in built:
+            registry.create(name, spec.T, options)
+            built.add(key)
+
+
 def simulate(spec: RunSpec, progress: bool = False, parts: tuple | None = None,
              observe: Callable[[GrowingLog], None] | None = None) -> RunLog:
     """Run `spec` in memory; `progress` shows a bar over its samples. `parts`: build(spec), if made.

@@ -34,6 +34,10 @@ SQUARES = ("umbmark_ccw", "umbmark_cw")
 LINE = "line"
 
 
+class RunFailed(RuntimeError):
+    """A run of a round failed (its run directory says at which sample): no fit can use it."""
+
+
 @dataclass(frozen=True)
 class Round:
     """One round of runs with the odometry `used`: the measured errors and the fit they give."""
@@ -83,7 +87,7 @@ def drive(robots: list[tuple[OdometryParams, dict]], side: float, runs: int, T: 
     rows = sweep([s for group in per_robot for s in group], root, workers=workers, progress=progress)
     failed = [r for r in rows if r["failure"]]
     if failed:
-        raise RuntimeError(f"calibration run {failed[0]['run']} failed: {failed[0]['failure']}")
+        raise RunFailed(f"calibration run {failed[0]['run']} failed: {failed[0]['failure']}")
     out = []
     for group in per_robot:
         manoeuvres, by_path = [], {}
@@ -203,14 +207,21 @@ def main(argv: list[str] | None = None) -> int:
     try:
         from dwmr.plants.prototype.faults import Faults
 
-        Faults.from_dict(faults)  # one-line errors before anything runs
-        specs(OdometryParams.nominal(0.065, 0.144), faults, args.side, args.runs, args.T, args.controller)
+        from dwmr.runs.spec import check_parts
+
+        Faults.from_dict(faults)  # one-line errors before anything runs, or is created
+        built: set = set()
+        for spec in specs(OdometryParams.nominal(0.065, 0.144), faults, args.side, args.runs, args.T, args.controller):
+            check_parts(spec, built)
         out = study_folder(args.out, "dwmr calibrate")  # new, empty, or an earlier calibration's: resumed
         [history] = calibrate([faults], out, args.side, args.runs, args.T, args.controller, args.rounds, tol,
                               args.workers, progress=sys.stderr.isatty())
     except ValueError as exc:
         print(f"dwmr calibrate: error: {exc}", file=sys.stderr)
         return 2
+    except RunFailed as exc:
+        print(f"dwmr calibrate: {exc}; its run directory is kept under {args.out / 'runs'}", file=sys.stderr)
+        return 1
     except Interrupted as stop:
         print(f"dwmr calibrate: {stop}, in {args.out / 'runs'}; run the same command again to resume",
               file=sys.stderr)
