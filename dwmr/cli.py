@@ -230,6 +230,10 @@ def _main(argv: list[str] | None) -> int:
         print(f"dwmr: error: {exc}", file=sys.stderr)
         return 2
     print(summary(metrics, metrics.run_dir))
+    if metrics.live_failure:  # the run and its directory are complete; what was asked to watch it is not
+        print(f"dwmr: error: {'--spawn' if args.spawn else '--connect'}: the live stream broke "
+              f"({metrics.live_failure}); the run directory is complete: {metrics.run_dir}", file=sys.stderr)
+        return 1
     return 1 if metrics.get("failure") else 0
 
 

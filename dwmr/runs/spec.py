@@ -240,7 +240,8 @@ def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
 
     `spawn` (start a native viewer) or `connect` (a viewer's or gRPC server's URL or port):
     stream the run live while it runs (dwmr.views.recording.LiveStream), as well as writing run.rrd
-    unless `rrd` is False.
+    unless `rrd` is False. A stream that breaks does not stop the run: the returned metrics'
+    `live_failure` says why (None when it did not).
 
     `ensemble` n > 1: members 1 .. n-1 of the spec's round-off ensemble (dwmr.runs.ensemble) run in
     memory first; the folder is member 0's (`spec` as given), with ensemble.csv (a row per
@@ -284,7 +285,9 @@ def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
     finally:
         if live is not None:
             live.close()
-    return rundir.Metrics(metrics, run_dir=claimed.out)
+    result = rundir.Metrics(metrics, run_dir=claimed.out)
+    result.live_failure = live.failure if live is not None else None  # the run is written; the stream broke
+    return result
 
 
 def summary(metrics: dict, out: Path) -> str:

@@ -763,7 +763,9 @@ class LiveStream:
     (a batch costs a few milliseconds: on a fast run the batches are fewer, never the cost more).
     `catch_up(log)` sends the rest when the loop has ended, `finish(log, metrics)` the run's
     configuration and metrics, `close()` flushes and disconnects. It reads the log and never
-    steers the loop. `busy_s` is the wall time it spent in the loop.
+    steers the loop. `busy_s` is the wall time it spent in the loop. A stream that breaks (the
+    viewer closed, or --connect named a server that is not Rerun's: "gRPC connection severed")
+    stops sending and says why in `failure`; the run goes on and its run directory is written.
     """
 
     def __init__(self, rec: rr.RecordingStream, interval_s: float = LIVE_INTERVAL_S,
@@ -771,6 +773,7 @@ class LiveStream:
         self.rec, self.interval_s, self.budget = rec, interval_s, budget
         self.recorder = Recorder(rec, blueprint=True)
         self.busy_s = 0.0
+        self.failure: str | None = None
         self._growing: GrowingLog | None = None
         self._start = self._last = None
 
@@ -804,7 +807,7 @@ class LiveStream:
             self._start = now
         elif now - self._last < self.interval_s or self.busy_s > self.budget * (now - self._start):
             return
-        self.recorder.send(log.log(self.recorder.sent))
+        self._sending(lambda: self.recorder.send(log.log(self.recorder.sent)))
         self._last = time.perf_counter()
         self.busy_s += self._last - now
 
@@ -812,21 +815,34 @@ class LiveStream:
         """Send the samples not yet sent: those of the growing log the loop ended with (`log`, its
         final RunLog, when the loop never reached the observer)."""
         rest = log if self._growing is None else self._growing.log(self.recorder.sent)
-        self.recorder.send(rest, final=True)
+        self._sending(lambda: self.recorder.send(rest, final=True))
 
     def finish(self, log: RunLog, metrics: dict, video: Path | None = None) -> None:
         """The run's configuration, metrics and outcome (as in run.rrd's `config`); with `video`
         (the run's run.mp4, rendered after the run) the video and the layout with its tab."""
-        self.recorder.finish(log, metrics)
+        self._sending(lambda: self.recorder.finish(log, metrics))
         if video is not None:
             from dwmr.views.video import log_video
 
-            log_video(self.rec, video, log)
-            self.rec.send_blueprint(build_blueprint(log, video=True), make_active=True, make_default=True)
+            def send_video() -> None:
+                log_video(self.rec, video, log)
+                self.rec.send_blueprint(build_blueprint(log, video=True), make_active=True, make_default=True)
+
+            self._sending(send_video)
 
     def close(self) -> None:
         """Flush (bounded in time: a viewer that went away does not hold the run) and disconnect."""
         try:
-            self.rec.flush(timeout_sec=10.0)
+            self._sending(lambda: self.rec.flush(timeout_sec=10.0))
         finally:
-            self.rec.disconnect()
+            self._sending(self.rec.disconnect, always=True)
+
+    def _sending(self, send, always: bool = False) -> None:
+        """send(), unless the stream has already broken (`always`: even then); Rerun's RuntimeError
+        breaks it: `failure` keeps the first reason."""
+        if self.failure is not None and not always:
+            return
+        try:
+            send()
+        except RuntimeError as exc:
+            self.failure = self.failure or str(exc).splitlines()[0]
