@@ -168,14 +168,19 @@ def read_calibration(path: Path) -> OdometryParams:
     path = Path(path)
     where = f"--calibration {path}"
     try:
-        text = path.read_text()
+        raw = path.read_bytes()
     except OSError as exc:
         raise ValueError(f"{where}: cannot read it ({exc.strerror})") from None
+    kind = "TOML" if path.suffix == ".toml" else "JSON"
     try:
-        data = tomllib.loads(text) if path.suffix == ".toml" else json.loads(text)
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{where}: not valid {'TOML' if path.suffix == '.toml' else 'JSON'} "
-                         f"({str(exc).splitlines()[0]})") from None
+        text = raw.decode()
+        data = tomllib.loads(text) if kind == "TOML" else json.loads(text)
+    except UnicodeDecodeError as exc:  # a binary file
+        raise ValueError(f"{where}: not a text file ({kind}); byte {exc.start} is not UTF-8") from None
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{where}: not valid {kind} ({str(exc).splitlines()[0]})") from None
+    except RecursionError:
+        raise ValueError(f"{where}: nested too deeply to be a calibration file") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ValueError(f"{where}: not a dwmr odometry calibration (format must be {FORMAT!r})")
     return OdometryParams.from_mapping({k: v for k, v in data.items() if k not in ("format", "report")}, where)

@@ -57,7 +57,10 @@ def read_spec_fields(path: Path) -> dict:
             data = json.loads(path.read_text())
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise ValueError(f"--config {path}: not JSON ({exc})") from None
-        spec = (data.get("config") or {}).get("spec") if isinstance(data, dict) else None
+        except RecursionError:
+            raise ValueError(f"--config {path}: nested too deeply to be a run's metrics.json") from None
+        config = data.get("config") if isinstance(data, dict) else None
+        spec = config.get("spec") if isinstance(config, dict) else None
         if not isinstance(spec, dict):
             raise ValueError(f"--config {path}: not a dwmr run's metrics.json (it has no config.spec)")
         return dict(spec)
@@ -106,6 +109,8 @@ def _toml(path: Path, what: str) -> dict:
         return tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ValueError(f"{what} {path}: not TOML ({exc})") from None
+    except RecursionError:
+        raise ValueError(f"{what} {path}: nested too deeply to be a dwmr config") from None
 
 
 def relative_to(fields: dict, folder: Path) -> dict:
