@@ -8,7 +8,8 @@ One step is one sample of dwmr's zero-order-hold loop (`dwmr.runs.loop.step`, th
 uses): the action (u1 [m/s], u2 [rad/s]) is held for T on the same plant (`RunSpec.plant`, with
 its options) against the same reference (`RunSpec.path`). An episode is the reference's samples
 0 .. last, as in `dwmr run` (the last step holds the reference at rest); it is truncated there,
-and terminated early if the plant fails (a robot leaving the floor: `info["failure"]`).
+and terminated early if the plant fails (a robot leaving the floor: `info["failure"]`). A step
+before the first reset, or after the episode's end, raises gymnasium.error.ResetNeeded.
 
 Action: Box [-u1_max, u1_max] x [-u2_max, u2_max], what the motors can do: u1_max = r w_max,
     u2_max = r w_max / l, with w_max the wheels' no-load speed at the battery voltage (22.8 rad/s
@@ -74,7 +75,9 @@ class TrackingEnv(gymnasium.Env):
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(len(self.observation_names),), dtype=np.float64)
         u1_max, u2_max = motor_limits(self.plant)
         self.action_space = spaces.Box(np.array([-u1_max, -u2_max]), np.array([u1_max, u2_max]), dtype=np.float64)
-        self._k, self._measured, self._true = 0, np.zeros(3), np.zeros(3)
+        # no episode until reset(): None is "not started", as Gymnasium's order checks expect
+        self._k: int | None = None
+        self._measured, self._true = np.zeros(3), np.zeros(3)
 
     # -- the episode -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -92,6 +95,8 @@ class TrackingEnv(gymnasium.Env):
         return self._observation(), {}
 
     def step(self, action):
+        if self._k is None:
+            raise gymnasium.error.ResetNeeded("cannot call step() before reset(): reset() starts the episode")
         a = np.asarray(action, dtype=float)
         if a.shape != (2,) or not np.all(np.isfinite(a)):
             raise ValueError(f"action must be 2 finite numbers (u1 m/s, u2 rad/s), got {action!r}")
@@ -100,7 +105,7 @@ class TrackingEnv(gymnasium.Env):
             raise ValueError(f"action (u1, u2) must be in [{lo[0]:.4g}, {hi[0]:.4g}] m/s x "
                              f"[{lo[1]:.4g}, {hi[1]:.4g}] rad/s (the motors' limits), got ({a[0]}, {a[1]})")
         if self._k > self.reference.last:
-            raise RuntimeError("the episode is over: call reset()")
+            raise gymnasium.error.ResetNeeded("the episode is over: call reset()")
         k = self._k
         try:
             row, hold = step(k, Action(float(a[0]), float(a[1]), {}), (), self.plant, self.reference,
