@@ -135,13 +135,19 @@ def count(minimum: int, what: str, maximum: int | None = None, divides: int | No
 
 # ---------------------------------------------------------------- values given as data
 
-def plain(value: Any, where: str) -> Any:
+MAX_DEPTH = 32  # levels of nesting of an option's value: a table of tables of lists is 3
+
+
+def plain(value: Any, where: str, depth: int = 0) -> Any:
     """`value` as plain JSON-like data (numpy scalars and arrays to Python, tuples to lists);
-    ValueError naming `where` for anything else (a set, an object, a non-string key)."""
+    ValueError naming `where` for anything else (a set, an object, a non-string key, nesting
+    deeper than MAX_DEPTH)."""
+    if depth > MAX_DEPTH:
+        raise ValueError(f"{where} nests more than {MAX_DEPTH} levels deep")
     if value is None or isinstance(value, (bool, str)):
         return value
     if isinstance(value, np.generic):
-        return plain(value.item(), where)
+        return plain(value.item(), where, depth)
     if isinstance(value, Integral):
         return int(value)
     if isinstance(value, Real):
@@ -150,11 +156,11 @@ def plain(value: Any, where: str) -> Any:
         bad = [k for k in value if not isinstance(k, str)]
         if bad:
             raise ValueError(f"{where}: option names must be strings, got {bad[0]!r}")
-        return {k: plain(v, f"{where}.{k}") for k, v in value.items()}
+        return {k: plain(v, f"{where}.{k}", depth + 1) for k, v in value.items()}
     if isinstance(value, np.ndarray):
-        return plain(value.tolist(), where)
+        return plain(value.tolist(), where, depth)
     if isinstance(value, (list, tuple)):
-        return [plain(v, where) for v in value]
+        return [plain(v, where, depth + 1) for v in value]
     raise ValueError(f"{where} must be a number, a string, a bool, a list or a table of those, "
                      f"got {type(value).__name__} {value!r}")
 
@@ -215,12 +221,19 @@ def _default(f: dataclasses.Field) -> Any:
     return None
 
 
+def _finite(value: Real) -> bool:
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an integer of 400 digits (TOML and JSON read any) is no float
+        return False
+
+
 def finite_number(name: str, value: Any, condition: str = "") -> float:
     """A real number (Python or numpy scalar; not a bool, not an array), finite, as a float;
     else ValueError naming `name` and what `condition` allows."""
     if isinstance(value, np.generic):
         value = value.item()
-    if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, Real) or not _finite(value):
         if isinstance(value, np.ndarray):
             raise ValueError(f"{name} must be a finite number{condition} (a scalar, not a numpy array), "
                              f"got {value.tolist()!r}")
@@ -250,7 +263,7 @@ def non_negative_value(name: str, value: float, unit: str) -> None:
 
 def real_number(name: str, v: Any) -> float:
     """A finite real number (numpy scalars too); ValueError naming the field otherwise."""
-    if isinstance(v, (bool, np.bool_)) or not isinstance(v, Real) or not math.isfinite(v):
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, Real) or not _finite(v):
         raise ValueError(f"{name} must be a finite number, got {v!r}")
     return float(v)
 
@@ -264,10 +277,11 @@ def in_range(name: str, v: Any, lo: float, hi: float, unit: str, lo_open: bool =
         raise ValueError(f"{name} must be in {rng} {unit}, got {v!r}".rstrip())
 
 
-def positive_options(path: str, **values: Any) -> None:
-    """Options of a path that must be finite numbers > 0 (ValueError naming the first that is not:
-    a string, a bool, 0, inf)."""
+def positive_options(path: str, least: float = 0.0, **values: Any) -> None:
+    """Options of a path that must be finite numbers > 0, and >= `least` when given (a length);
+    ValueError naming the first that is not (a string, a bool, 0, inf)."""
     for n, v in values.items():
         x = v.item() if isinstance(v, np.generic) else v
-        if isinstance(x, bool) or not isinstance(x, Real) or not (math.isfinite(x) and x > 0):
-            raise ValueError(f"path option {n} of {path!r} must be a finite number > 0, got {v!r}")
+        if isinstance(x, bool) or not isinstance(x, Real) or not (_finite(x) and x >= least and x > 0):
+            at_least = f">= {least:g} m" if least else "> 0"
+            raise ValueError(f"path option {n} of {path!r} must be a finite number {at_least}, got {v!r}")

@@ -17,8 +17,7 @@ import numpy as np
 import pytest
 
 from dwmr import cli
-from dwmr.model.paths.profile import MAX_LENGTH_M
-from dwmr.model.references import MAX_SAMPLES
+from dwmr.model.bounds import FLOOR_M, MAX_LENGTH_M, MAX_SAMPLES
 from dwmr.runs.config import read_grid
 from dwmr.runs.registry import make_reference
 
@@ -51,6 +50,20 @@ CONTROLLERS = textwrap.dedent('''
 
     def number(T):
         return 42
+
+    class Broken:
+        name = "broken"
+        trace_columns = ()
+        def __init__(self, T, fail="hold"):
+            self.T, self.fail = T, fail
+        def describe(self):
+            return {}
+        def reset(self, pose):
+            if self.fail == "reset":
+                raise RuntimeError("no floor")
+            return np.array(pose, float), np.array(pose, float)
+        def hold(self, u1, u2):
+            raise KeyError("no motor")
 ''')
 
 
@@ -93,6 +106,15 @@ def test_a_controller_that_raises_or_returns_garbage_is_a_failed_run_at_that_sam
     assert json.loads((cwd / "r" / "metrics.json").read_text())["failure"].startswith("sample 3: ")
 
 
+@pytest.mark.parametrize("fail, why", [("reset", "plant broken's reset raised RuntimeError: no floor"),
+                                       ("hold", "plant broken raised KeyError: 'no motor'")])
+def test_a_plant_that_raises_is_a_failed_run(cwd, capsys, fail, why):
+    code, out, err = run_cli(capsys, "run", "circle", "--ensemble", "1", "--no-rrd", "--no-figures", "--out", "r",
+                             "--plant", "laws.py:Broken", "--plant-option", f"fail={fail}")
+    assert code == 1 and err == "" and f"FAILED, sample 0: {why}" in out, out
+    assert rows(cwd / "r") == []
+
+
 @pytest.mark.parametrize("controller, why", [
     ("os:getcwd", "controller os:getcwd: building it raised TypeError"),
     ("laws.py:number", "gave a int, which has no 'act': not a controller"),
@@ -110,8 +132,10 @@ def test_a_file_calling_sys_exit_on_import_is_bad_input(cwd, capsys):
 
 
 @pytest.mark.parametrize("path, option, names", [
-    ("paper", "radius=0", "path option radius of 'paper' must be a finite number > 0, got 0"),
-    ("paper", "radius=big", "path option radius of 'paper' must be a finite number > 0, got 'big'"),
+    ("paper", "radius=0", "path option radius of 'paper' must be a finite number >= 1e-06 m, got 0"),
+    ("paper", "radius=big", "path option radius of 'paper' must be a finite number >= 1e-06 m, got 'big'"),
+    ("circle", "radius=1e-300", "path option radius of 'circle' must be a finite number >= 1e-06 m"),
+    ("paper", "radius=1e300", f"the paper path is 1.5708e+300 m long (all its laps): allowed at most {MAX_LENGTH_M:g} m"),
     ("circle", "radius=-1", "path option radius of 'circle'"),
     ("circle", "duration=true", "path option duration of 'circle'"),
     ("figure8", "a=0", "path option a of 'figure8'"),
@@ -141,7 +165,8 @@ def test_a_huge_v_max_is_only_a_limit_that_never_binds():
 
 
 @pytest.mark.parametrize("name, text, names", [
-    ("long.csv", "x,y\n0,0\n1e6,0\n", f"the path is 1e+06 m long (all its laps): allowed at most {MAX_LENGTH_M:g} m"),
+    ("far.csv", "x,y\n0,0\n1e6,0\n", f"row 3: (1e+06, 0) is more than {FLOOR_M:g} m from the origin"),
+    ("long.csv", "x,y\n0,0\n5000,0\n", f"the path is 5000 m long (all its laps): allowed at most {MAX_LENGTH_M:g} m"),
     ("slow.csv", "x,y,v\n0,0,1e-300\n1,0,1e-300\n2,0.5,1e-300\n", "speed profile stops"),
     ("arabic.csv", "x,y\n0,0\n١,0\n", "row 3: x must be a number in plain decimal or scientific notation"),
     ("big.json", '{"waypoints": [[0, 0], [1, 1%s]]}' % ("0" * 400), "row 2: y must be a number, got 1000"),
@@ -172,6 +197,18 @@ def test_a_hostile_config_is_one_line(cwd, capsys, name, content, names):
     (cwd / name).write_text(content)
     code, out, err = run_cli(capsys, "run", *FAST, "--out", "r", "--config", name)
     assert code == 2 and f"--config {name}" in err and names in err, err
+
+
+@pytest.mark.parametrize("field, names", [
+    ("T = 1%s" % ("0" * 400), "--T must be a finite number > 0 s"),  # TOML reads integers of any size
+    ("[controller_options]\neps = 1%s" % ("0" * 400), "eps must be a finite number"),
+    ("init_error = [1e300, 0, 0]", f"--init-error must be within {FLOOR_M:g}"),
+    ("[controller_options]\n" + "a = " + "[" * 40 + "]" * 40, "controller_options.a nests more than"),
+])
+def test_a_config_field_out_of_any_range_is_one_line(cwd, capsys, field, names):
+    (cwd / "run.toml").write_text(field + "\n")
+    code, out, err = run_cli(capsys, "run", "circle", *FAST, "--out", "r", "--config", "run.toml")
+    assert code == 2 and names in err and len(err.strip().splitlines()) == 1, err
 
 
 def test_a_binary_calibration_file_is_named(cwd, capsys):

@@ -12,9 +12,8 @@ samples ahead, so every reference ends with PREVIEW samples at rest after its la
 Speed profiles are sin^2 bells, v(t) = (2 L / D) sin^2(pi t / D) over a segment of length L and
 duration D: zero speed and acceleration at the start and end of each segment (as in Section 5.2).
 
-A run holds every sample in memory (its log row, about 5 kB on the kinematic plant; with the
-MuJoCo plant's 1 ms trace, about 35 kB at T = 2 ms), so a path is at most MAX_SAMPLES samples
-long: its duration / T is checked before anything is allocated.
+Every path is checked against dwmr.model.bounds before anything is allocated (its samples at T
+and its length), and its shape's lengths are at least a path file's waypoint spacing (1 um).
 """
 from __future__ import annotations
 
@@ -24,21 +23,11 @@ import numpy as np
 
 from dwmr.model.kinematics import psi, step_exact
 from dwmr.model.paths.curve import Curve, lines_and_arcs
+from dwmr.model.bounds import check_length, sample_count
+from dwmr.model.paths.files import MIN_GAP_M
 from dwmr.validation import positive_options
 
 PREVIEW = 3  # eq. 14 needs y2d[k+3]
-MAX_SAMPLES = 100_000  # samples of a path: the 70 s paper path at T = 1 ms, about 0.5 GB on the kinematic plant
-
-
-def sample_count(duration: float, T: float, what: str) -> float:
-    """duration / T, the samples of `what` at period T (not rounded), once it is known to be at most
-    MAX_SAMPLES; a ValueError naming the duration and --T otherwise (before anything is allocated)."""
-    count = duration / T
-    if not count <= MAX_SAMPLES:  # also inf and nan
-        raise ValueError(f"{what} lasts {duration:.6g} s, {count:.3g} samples at --T = {T} s: allowed at most "
-                         f"{MAX_SAMPLES} samples (a run holds them all in memory); shorten its duration or "
-                         f"lengthen --T")
-    return count
 
 
 @dataclass(frozen=True)
@@ -151,7 +140,8 @@ def paper_path(T: float, line1: float = 2.0, radius: float = 1.5, line2: float =
     arc xi2 + w2 ~ 2 u2d reaches 0.21 rad/s, four times eps = 0.05, so law w acts mid-arc while
     w~ takes the lines and the slow ends of the arc, the alternation of the paper's Fig. 6.
     """
-    positive_options("paper", line1=line1, radius=radius, line2=line2)
+    positive_options("paper", MIN_GAP_M, line1=line1, radius=radius, line2=line2)
+    check_length(line1 + radius * np.pi / 2 + line2, "the paper path")
     inputs, rates = _from_rest(
         _segment(T, 20.0, line1, None, "first line"),
         _segment(T, 30.0, radius * np.pi / 2, radius, "arc"),
@@ -169,7 +159,9 @@ def circle(T: float, radius: float = 0.5, duration: float = 14.0) -> Reference:
     Defaults give peaks of 0.45 m/s and 0.90 rad/s (T u2 = 0.45 rad at T = 0.5 s): a path on
     which the sampling period matters.
     """
-    positive_options("circle", radius=radius, duration=duration)
+    positive_options("circle", MIN_GAP_M, radius=radius)
+    positive_options("circle", duration=duration)
+    check_length(2 * np.pi * radius, "the circle")
     inputs, rates = _from_rest(_segment(T, duration, 2 * np.pi * radius, radius, "circle"))
     geometry = {"radius_m": radius, "duration_s": duration}
     curve = lines_and_arcs([(2 * np.pi * radius, 1 / radius)], closed=True)
@@ -189,7 +181,9 @@ def figure8(T: float, a: float = 1.0, b: float = 0.63, duration: float = 30.0) -
     the crossing) and 0.92 rad/s. Rates are the curve's own: v = |p'| s', omega = theta' s',
     v_dot = (p' . p'') / |p'| s'^2 + |p'| s'', with p' = dp/ds, theta the tangent's angle.
     """
-    positive_options("figure8", a=a, b=b, duration=duration)
+    positive_options("figure8", MIN_GAP_M, a=a, b=b)
+    positive_options("figure8", duration=duration)
+    check_length(4 * (a + b), "the figure-eight")  # more than its perimeter
     n = int(round(sample_count(duration, T, "the figure-eight")))
     if n < 8:
         raise ValueError(f"--T = {T} s is too long for the {duration} s figure-eight: allowed T <= {duration / 8} s")

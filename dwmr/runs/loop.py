@@ -66,11 +66,11 @@ def run(
                 "init_error": error.tolist()}
 
     wall = time.perf_counter()
-    measured, true = plant.reset(reference.poses[0] + error)
     # a run that fails in its first sample still has every generic and declared column
     log = GrowingLog(config=describe(), T=T, columns=(*GENERIC_COLUMNS[:5], *columns, *GENERIC_COLUMNS[5:]),
                      controller_columns=columns, trace_columns=plant.trace_columns, reference=reference)
     try:
+        measured, true = calling(f"plant {plant.name}'s reset", plant.reset, reference.poses[0] + error)
         calling(f"controller {name}'s reset", controller.reset, reference, measured)
         for k in range(reference.last + 1):
             action = checked(calling(f"controller {name}", controller.act, k, measured), k, name, declared)

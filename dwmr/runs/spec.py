@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from dwmr.runs.ensemble import Spread, check_members, offset
+from dwmr.model.bounds import FLOOR_M
 from dwmr.model.gains import Poles
 from dwmr.runs.loop import run
 from dwmr.logs.metrics import compute_metrics
@@ -98,6 +99,9 @@ class RunSpec:
             raise ValueError(f"--init-error must be three finite numbers DX,DY,DTHETA, got {err!r}")
         object.__setattr__(self, "init_error",
                            tuple(finite_number("--init-error", v, " (DX,DY,DTHETA in m, m, rad)") for v in err))
+        if max(map(abs, self.init_error)) > FLOOR_M:  # the robot starts on the floor, a heading a few turns off
+            raise ValueError(f"--init-error must be within {FLOOR_M:g} (m, m, rad) of the path's start, "
+                             f"got {err!r}")
         offset(self.member)  # a bad member is refused by name
         object.__setattr__(self, "member", int(self.member))
         d = self.sensor_dropout

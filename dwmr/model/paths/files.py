@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dwmr.model.bounds import FLOOR_M
 from dwmr.validation import NUMBER
 
 SUFFIXES = (".csv", ".toml", ".json")
@@ -142,6 +143,10 @@ def check(raw: RawFile, closed: bool | None = None) -> Waypoints:
     rows, values, where = raw.rows, raw.values, raw.where
     if len(values) < 2:
         raise PathFileError(f"{where}: {len(values)} waypoint(s); a path needs at least 2")
+    far = [(row, r) for row, r in zip(rows, values) if max(abs(r["x"]), abs(r["y"])) > FLOOR_M]
+    if far:
+        raise PathFileError(f"{where}, row {far[0][0]}: ({far[0][1]['x']:g}, {far[0][1]['y']:g}) is more than "
+                            f"{FLOOR_M:g} m from the origin (allowed |x|, |y| <= {FLOOR_M:g} m)")
     xy = np.array([[r["x"], r["y"]] for r in values])
     v = np.array([r["v"] for r in values]) if "v" in values[0] else None
     ends_meet = bool(np.hypot(*(xy[-1] - xy[0])) < MIN_GAP_M)

@@ -20,9 +20,9 @@ import numpy as np
 
 from dwmr.model.paths.curve import Curve
 from dwmr.model.geometry import NOMINAL
+from dwmr.model.bounds import check_length
 
 GRID_M = 0.002  # profile grid spacing (at most), m
-MAX_LENGTH_M = 2000.0  # a path's length (all its laps): 1e6 grid cells, about 0.3 GB while its profile is computed
 FINE = 4  # curvature samples per grid cell
 
 
@@ -142,9 +142,7 @@ def fastest(curve: Curve, length: float, limits: Limits, caps: tuple[np.ndarray,
 
     caps: (s, v) speeds at waypoints over one lap, interpolated linearly in s between them.
     """
-    if not length <= MAX_LENGTH_M:  # checked before the grid is allocated (also inf and nan)
-        raise ValueError(f"the path is {length:.6g} m long (all its laps): allowed at most {MAX_LENGTH_M:g} m "
-                         f"(its speed profile is computed on a {grid * 1000:g} mm grid in memory)")
+    check_length(length, "the path")  # before the grid is allocated
     n = max(8, math.ceil(length / grid))
     s = np.linspace(0.0, length, n + 1)
     fine = np.linspace(0.0, length, FINE * n + 1)

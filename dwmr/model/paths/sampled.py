@@ -23,7 +23,8 @@ import numpy as np
 from dwmr.model.kinematics import psi
 from dwmr.model.paths.curve import Curve, _wrap
 from dwmr.model.paths.profile import SpeedProfile
-from dwmr.model.references import Reference, sample_count
+from dwmr.model.bounds import sample_count
+from dwmr.model.references import Reference
 
 
 def on_curve(name: str, T: float, curve: Curve, profile: SpeedProfile, geometry: dict) -> Reference:
