@@ -237,8 +237,14 @@ def finite_number(name: str, value: Any, condition: str = "") -> float:
         if isinstance(value, np.ndarray):
             raise ValueError(f"{name} must be a finite number{condition} (a scalar, not a numpy array), "
                              f"got {value.tolist()!r}")
-        raise ValueError(f"{name} must be a finite number{condition}, got {value!r}")
+        raise ValueError(f"{name} must be a finite number{condition}, got {shown(value)}")
     return float(value)
+
+
+def shown(value: Any, width: int = 40) -> str:
+    """repr(value), cut to `width` characters (an integer of 400 digits says how many it has)."""
+    text = repr(value)
+    return text if len(text) <= width else f"{text[:width - 3]}... ({len(text)} characters)"
 
 
 def check_positive(name: str, value: float, unit: str) -> float:
@@ -264,7 +270,7 @@ def non_negative_value(name: str, value: float, unit: str) -> None:
 def real_number(name: str, v: Any) -> float:
     """A finite real number (numpy scalars too); ValueError naming the field otherwise."""
     if isinstance(v, (bool, np.bool_)) or not isinstance(v, Real) or not _finite(v):
-        raise ValueError(f"{name} must be a finite number, got {v!r}")
+        raise ValueError(f"{name} must be a finite number, got {shown(v)}")
     return float(v)
 
 

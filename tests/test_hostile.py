@@ -143,7 +143,7 @@ def test_a_file_calling_sys_exit_on_import_is_bad_input(cwd, capsys):
     ("circle", "duration=1e9", f"allowed at most {MAX_SAMPLES} samples"),
     ("figure8", "duration=1e9", f"allowed at most {MAX_SAMPLES} samples"),
     ("sine", "duration=1e9", f"allowed at most {MAX_SAMPLES} samples"),
-    ("sine", "v_max=1e-300", "raise v_max"),
+    ("sine", "v_max=1e-300", "speeds (v_max = 1e-300 m/s) are too small"),
     ("umbmark_ccw", "laps=1000", f"allowed at most {MAX_LENGTH_M:g} m"),
 ])
 def test_a_path_option_out_of_range_is_one_line_before_anything_is_allocated(cwd, capsys, path, option, names):

@@ -43,6 +43,7 @@ import argparse
 
 from dwmr.runs.options import assign, merge
 from dwmr.runs.registry import PLANTS, absolute
+from dwmr.validation import shown
 
 
 def read_spec_fields(path: Path) -> dict:
@@ -99,7 +100,7 @@ def read_grid(path: Path) -> list:
             specs.append(RunSpec.from_config(relative_to(run, path.parent)))
             check_parts(specs[-1], built)
         except ValueError as exc:
-            where = ", ".join(f"{k} = {v!r}" for k, v in zip(axes, combination))
+            where = ", ".join(f"{k} = {shown(v)}" for k, v in zip(axes, combination))
             raise ValueError(f"grid {path}, run {where}: {exc}") from None
     return specs
 

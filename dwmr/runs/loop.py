@@ -22,6 +22,7 @@ from dwmr.controllers.base import Action, ControlFailure, Controller
 from dwmr.plants.base import Hold, Plant, PlantFailure
 from dwmr.model.references import Reference
 from dwmr.logs.runlog import Event, GrowingLog, RunLog
+from dwmr.validation import shown
 
 POSE = ("x1", "x2", "theta0")
 REFERENCE = ("x1_d", "x2_d", "theta0_d")
@@ -114,18 +115,18 @@ def calling(who: str, fn: Callable, *args: Any) -> Any:
 def checked(action: Any, k: int, name: str, declared: set[str]) -> Action:
     """The controller's action at sample k, or a ControlFailure saying what is wrong with it."""
     if not isinstance(action, Action):
-        raise ControlFailure(k, f"controller {name} returned {type(action).__name__} {_short(action)}, "
+        raise ControlFailure(k, f"controller {name} returned {type(action).__name__} {shown(action)}, "
                                 f"not an Action(u1, u2, columns) (dwmr.controllers.base)")
     for which, u in (("u1", action.u1), ("u2", action.u2)):
         if not (_scalar(u) and math.isfinite(float(u))):
-            raise ControlFailure(k, f"controller {name} returned {which} = {_short(u)}: it must be a finite number")
+            raise ControlFailure(k, f"controller {name} returned {which} = {shown(u)}: it must be a finite number")
     if not isinstance(action.columns, dict) or action.columns.keys() != declared:
         raise ControlFailure(k, f"controller {name} returned columns "
-                                f"{sorted(action.columns) if isinstance(action.columns, dict) else _short(action.columns)}, "
+                                f"{sorted(action.columns) if isinstance(action.columns, dict) else shown(action.columns)}, "
                                 f"it declares {sorted(declared)}")
     for column, value in action.columns.items():
         if not (isinstance(value, str) or _scalar(value)):
-            raise ControlFailure(k, f"controller {name} returned {column} = {_short(value)}: a column's value "
+            raise ControlFailure(k, f"controller {name} returned {column} = {shown(value)}: a column's value "
                                     f"must be a number or a string")
     return action
 
@@ -141,11 +142,6 @@ def _scalar(value: Any) -> bool:
     return not np.iscomplexobj(value)
 
 
-def _short(value: Any, width: int = 60) -> str:
-    text = repr(value)
-    return text if len(text) <= width else text[: width - 3] + "..."
-
-
 def _fail(log: GrowingLog, reason: str) -> None:
     log.failure = reason
     n = log.samples
@@ -159,7 +155,7 @@ def description(part: Any, who: str) -> dict:
     except (Exception, SystemExit) as exc:
         raise ValueError(f"{who}: describe() raised {type(exc).__name__}: {exc}") from exc
     if not isinstance(described, dict):
-        raise ValueError(f"{who}: describe() must return a dict of its options, got {_short(described)}")
+        raise ValueError(f"{who}: describe() must return a dict of its options, got {shown(described)}")
     return described
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from dwmr.model.bounds import FLOOR_M
-from dwmr.validation import NUMBER
+from dwmr.validation import NUMBER, shown
 
 SUFFIXES = (".csv", ".toml", ".json")
 COLUMNS = ("x", "y", "v")
@@ -120,7 +120,7 @@ def _number(cell, where: str, row: int, name: str) -> float:
     try:
         value = float(cell)
     except (TypeError, ValueError, OverflowError):  # a JSON integer of 400 digits overflows
-        raise PathFileError(f"{where}, row {row}: {name} must be a number, got {_short(cell)}") from None
+        raise PathFileError(f"{where}, row {row}: {name} must be a number, got {shown(cell)}") from None
     if not math.isfinite(value):
         raise PathFileError(f"{where}, row {row}: {name} must be finite, got {cell!r}")
     if isinstance(cell, str) and not NUMBER.fullmatch(cell):  # float() also takes 0_5 and ٠.٥
@@ -129,11 +129,6 @@ def _number(cell, where: str, row: int, name: str) -> float:
     if name == "v" and value <= 0:
         raise PathFileError(f"{where}, row {row}: v must be > 0 m/s (the path starts and ends at rest by itself), got {cell!r}")
     return value
-
-
-def _short(cell, width: int = 40) -> str:
-    text = repr(cell)
-    return text if len(text) <= width else f"{text[:width - 3]}... ({len(text)} characters)"
 
 
 def check(raw: RawFile, closed: bool | None = None) -> Waypoints:

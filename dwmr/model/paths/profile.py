@@ -183,9 +183,10 @@ def fastest(curve: Curve, length: float, limits: Limits, caps: tuple[np.ndarray,
     # v^2 below the round-off of 2 a s (v_max = 1e-100 m/s) is 0: a cell the robot would never leave
     stall = np.flatnonzero(~(v[:-1] + v[1:] > 0))
     if len(stall):
-        raise ValueError(f"the path's speed profile stops at s = {s[stall[0]]:.4g} m: its limits (v_max = "
-                         f"{limits.v_max:g} m/s, a_max = {limits.a_max:g} m/s^2) are too far apart to resolve "
-                         f"over {length:.4g} m in double precision; raise v_max")
+        slowest = f", the waypoints' v down to {np.min(caps[1]):g} m/s" if caps is not None else ""
+        raise ValueError(f"the path's speed profile stops at s = {s[stall[0]]:.4g} m: its speeds (v_max = "
+                         f"{limits.v_max:g} m/s{slowest}) are too small against a_max = {limits.a_max:g} m/s^2 "
+                         f"over {length:.4g} m to resolve in double precision; raise them")
     return SpeedProfile(s, v, smoothing)
 
 

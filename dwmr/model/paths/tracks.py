@@ -22,7 +22,7 @@ from dwmr.model.paths.curve import Curve, smooth_turns, spline
 from dwmr.model.paths.profile import Limits, fastest
 from dwmr.model.paths.sampled import on_curve
 from dwmr.model.references import Reference
-from dwmr.validation import parse_number, positive_options
+from dwmr.validation import parse_number, positive_options, shown
 
 NULLABLE = ("d_max", "wheel_max", "j_max", "duration", "closed")  # `none`: no such limit (or: decide)
 
@@ -45,7 +45,7 @@ def _value(name: str, value, default):
     except (TypeError, ValueError, OverflowError):
         number = math.nan
     if not math.isfinite(number):
-        raise ValueError(f"path option {name} must be a finite number, got {value!r}")
+        raise ValueError(f"path option {name} must be a finite number, got {shown(value)}")
     if name == "laps":
         if number != int(number) or number < 1:
             raise ValueError(f"path option laps must be an integer >= 1, got {value!r}")
