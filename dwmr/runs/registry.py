@@ -17,9 +17,9 @@ every registry accepts a factory of your own:
 An option that the factory does not take is a ValueError naming it, never ignored; so is
 anything else a factory raises while it builds its part (a user's class raising RuntimeError,
 `--controller os:getcwd`, a file calling sys.exit), and a factory that gives something without
-the part's interface (`act`, `reset`, `describe` of a controller; `hold`, `reset`, `describe` of a
-plant; a Reference for a path). Add a built-in by one `add` line below; a user's own code can also
-call `CONTROLLERS.add(...)`.
+the part's interface (`act`, `reset`, `describe` of a controller; `hold`, `reset`, `describe`,
+`name`, `trace_columns` of a plant; a Reference for a path). Add a built-in by one `add` line
+below; a user's own code can also call `CONTROLLERS.add(...)`.
 """
 from __future__ import annotations
 
@@ -246,7 +246,7 @@ CONTROLLERS.add("lqr", "dwmr.controllers.lqr:LQRSteering",
 CONTROLLERS.add("mpc", "dwmr.controllers.mpc:LinearMPC",
                 "linear time-varying MPC on the exact discrete model, wheel-speed limits")
 
-PLANTS = Registry("plant", interface=("hold", "reset", "describe"))
+PLANTS = Registry("plant", interface=("hold", "reset", "describe", "name", "trace_columns"))
 PLANTS.add("mujoco", "dwmr.plants.prototype.plant:MujocoPlant.from_options",
            "the Section 5.1 prototype in MuJoCo; option groups model, inner_loop, faults")
 PLANTS.add("kinematic", "dwmr.plants.base:KinematicPlant", "the exact discrete model (eq. 5), measured perfectly")
