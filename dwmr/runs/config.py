@@ -43,6 +43,7 @@ import argparse
 
 from dwmr.runs.options import assign, merge
 from dwmr.runs.registry import PLANTS, absolute
+from dwmr.validation import shown
 
 
 def read_spec_fields(path: Path) -> dict:
@@ -57,7 +58,10 @@ def read_spec_fields(path: Path) -> dict:
             data = json.loads(path.read_text())
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise ValueError(f"--config {path}: not JSON ({exc})") from None
-        spec = (data.get("config") or {}).get("spec") if isinstance(data, dict) else None
+        except RecursionError:
+            raise ValueError(f"--config {path}: nested too deeply to be a run's metrics.json") from None
+        config = data.get("config") if isinstance(data, dict) else None
+        spec = config.get("spec") if isinstance(config, dict) else None
         if not isinstance(spec, dict):
             raise ValueError(f"--config {path}: not a dwmr run's metrics.json (it has no config.spec)")
         return dict(spec)
@@ -70,8 +74,9 @@ def read_spec_fields(path: Path) -> dict:
 
 
 def read_grid(path: Path) -> list:
-    """The RunSpecs of a study grid file: every combination of the [grid] lists."""
-    from dwmr.runs.spec import RunSpec
+    """The RunSpecs of a study grid file: every combination of the [grid] lists, each one's parts
+    built once (spec.check_parts) so that a bad value in any cell is refused before the first run."""
+    from dwmr.runs.spec import RunSpec, check_parts
 
     path = Path(path)
     if not path.is_file():
@@ -83,7 +88,7 @@ def read_grid(path: Path) -> list:
     for key, values in axes.items():
         if not (isinstance(values, list) and values):
             raise ValueError(f"grid {path}: [grid] {key} must be a non-empty list, got {values!r}")
-    specs = []
+    specs, built = [], set()
     for combination in itertools.product(*axes.values()):
         run = copy.deepcopy(fields)
         for key, value in zip(axes, combination):
@@ -93,8 +98,9 @@ def read_grid(path: Path) -> list:
                 raise ValueError(f"grid {path}: [grid] {exc}") from None
         try:
             specs.append(RunSpec.from_config(relative_to(run, path.parent)))
+            check_parts(specs[-1], built)
         except ValueError as exc:
-            where = ", ".join(f"{k} = {v!r}" for k, v in zip(axes, combination))
+            where = ", ".join(f"{k} = {shown(v)}" for k, v in zip(axes, combination))
             raise ValueError(f"grid {path}, run {where}: {exc}") from None
     return specs
 
@@ -104,6 +110,8 @@ def _toml(path: Path, what: str) -> dict:
         return tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ValueError(f"{what} {path}: not TOML ({exc})") from None
+    except RecursionError:
+        raise ValueError(f"{what} {path}: nested too deeply to be a dwmr config") from None
 
 
 def relative_to(fields: dict, folder: Path) -> dict:

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from dwmr.runs.ensemble import Spread, check_members, offset
+from dwmr.model.bounds import FLOOR_M
 from dwmr.model.gains import Poles
 from dwmr.runs.loop import run
 from dwmr.logs.metrics import compute_metrics
@@ -98,6 +99,9 @@ class RunSpec:
             raise ValueError(f"--init-error must be three finite numbers DX,DY,DTHETA, got {err!r}")
         object.__setattr__(self, "init_error",
                            tuple(finite_number("--init-error", v, " (DX,DY,DTHETA in m, m, rad)") for v in err))
+        if max(map(abs, self.init_error)) > FLOOR_M:  # the robot starts on the floor, a heading a few turns off
+            raise ValueError(f"--init-error must be within {FLOOR_M:g} (m, m, rad) of the path's start, "
+                             f"got {err!r}")
         offset(self.member)  # a bad member is refused by name
         object.__setattr__(self, "member", int(self.member))
         d = self.sensor_dropout
@@ -195,6 +199,19 @@ def build(spec: RunSpec):
     return controller, plant, reference
 
 
+def check_parts(spec: RunSpec, built: set) -> None:
+    """Build the spec's path, plant and controller, each once per distinct configuration (`built`
+    remembers them across calls: a grid's runs share most of theirs), so that a bad option value is
+    a ValueError before any run, not a failed run in a study's table."""
+    for registry, name, options in ((PATHS, spec.path, spec.path_options),
+                                    (PLANTS, spec.plant, spec.plant_effective_options()),
+                                    (CONTROLLERS, spec.controller, spec.controller_kwargs())):
+        key = (registry.kind, name, spec.T, json.dumps(options, sort_keys=True, default=repr))
+        if key not in built:
+            registry.create(name, spec.T, options)
+            built.add(key)
+
+
 def simulate(spec: RunSpec, progress: bool = False, parts: tuple | None = None,
              observe: Callable[[GrowingLog], None] | None = None) -> RunLog:
     """Run `spec` in memory; `progress` shows a bar over its samples. `parts`: build(spec), if made.
@@ -227,7 +244,8 @@ def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
 
     `spawn` (start a native viewer) or `connect` (a viewer's or gRPC server's URL or port):
     stream the run live while it runs (dwmr.views.recording.LiveStream), as well as writing run.rrd
-    unless `rrd` is False.
+    unless `rrd` is False. A stream that breaks does not stop the run: the returned metrics'
+    `live_failure` says why (None when it did not).
 
     `ensemble` n > 1: members 1 .. n-1 of the spec's round-off ensemble (dwmr.runs.ensemble) run in
     memory first; the folder is member 0's (`spec` as given), with ensemble.csv (a row per
@@ -271,7 +289,9 @@ def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
     finally:
         if live is not None:
             live.close()
-    return rundir.Metrics(metrics, run_dir=claimed.out)
+    result = rundir.Metrics(metrics, run_dir=claimed.out)
+    result.live_failure = live.failure if live is not None else None  # the run is written; the stream broke
+    return result
 
 
 def summary(metrics: dict, out: Path) -> str:

@@ -15,6 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from dwmr.model.bounds import FLOOR_M
+from dwmr.validation import NUMBER, shown
+
 SUFFIXES = (".csv", ".toml", ".json")
 COLUMNS = ("x", "y", "v")
 CUSP_DEG = 120.0  # a turn sharper than this between consecutive chords is a cusp: the robot would stop
@@ -94,6 +97,8 @@ def _structured(text: str, where: str, suffix: str):
         raise PathFileError(f"{where}: not valid TOML ({exc})") from None
     except json.JSONDecodeError as exc:
         raise PathFileError(f"{where}, row {exc.lineno}: not valid JSON ({exc.msg})") from None
+    except RecursionError:
+        raise PathFileError(f"{where}: nested too deeply to read (waypoints are a list of [x, y] rows)") from None
     if not isinstance(data, dict) or "waypoints" not in data:
         raise PathFileError(f"{where}: missing 'waypoints', a list of [x, y] or [x, y, v] rows")
     points = data.pop("waypoints")
@@ -114,10 +119,13 @@ def _number(cell, where: str, row: int, name: str) -> float:
         raise PathFileError(f"{where}, row {row}: {name} must be a number, got {cell!r}")
     try:
         value = float(cell)
-    except (TypeError, ValueError):
-        raise PathFileError(f"{where}, row {row}: {name} must be a number, got {cell!r}") from None
+    except (TypeError, ValueError, OverflowError):  # a JSON integer of 400 digits overflows
+        raise PathFileError(f"{where}, row {row}: {name} must be a number, got {shown(cell)}") from None
     if not math.isfinite(value):
         raise PathFileError(f"{where}, row {row}: {name} must be finite, got {cell!r}")
+    if isinstance(cell, str) and not NUMBER.fullmatch(cell):  # float() also takes 0_5 and ٠.٥
+        raise PathFileError(f"{where}, row {row}: {name} must be a number in plain decimal or scientific "
+                            f"notation (ASCII digits), got {cell!r}")
     if name == "v" and value <= 0:
         raise PathFileError(f"{where}, row {row}: v must be > 0 m/s (the path starts and ends at rest by itself), got {cell!r}")
     return value
@@ -130,6 +138,10 @@ def check(raw: RawFile, closed: bool | None = None) -> Waypoints:
     rows, values, where = raw.rows, raw.values, raw.where
     if len(values) < 2:
         raise PathFileError(f"{where}: {len(values)} waypoint(s); a path needs at least 2")
+    far = [(row, r) for row, r in zip(rows, values) if max(abs(r["x"]), abs(r["y"])) > FLOOR_M]
+    if far:
+        raise PathFileError(f"{where}, row {far[0][0]}: ({far[0][1]['x']:g}, {far[0][1]['y']:g}) is more than "
+                            f"{FLOOR_M:g} m from the origin (allowed |x|, |y| <= {FLOOR_M:g} m)")
     xy = np.array([[r["x"], r["y"]] for r in values])
     v = np.array([r["v"] for r in values]) if "v" in values[0] else None
     ends_meet = bool(np.hypot(*(xy[-1] - xy[0])) < MIN_GAP_M)
