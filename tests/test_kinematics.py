@@ -4,7 +4,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from dwmr.model.extended import lemma46, lemma46_inverse
-from dwmr.model.kinematics import body_velocities, psi, step_euler, step_exact, wheel_speeds
+from dwmr.model.kinematics import (body_velocities, body_velocity_pair, integrate_exact, psi, step_euler, step_exact,
+                                   wheel_speed_pair, wheel_speeds)
+from dwmr.runs.registry import PATHS
 
 
 def ode_step(pose, u, T):
@@ -108,3 +110,43 @@ def test_numpy_scalars_and_0d_arrays_are_periods_bools_are_not():
     for T in (True, np.bool_(True), np.array([0.5]), "0.5"):
         with pytest.raises(ValueError, match="T must be a finite period > 0 s"):
             step_exact([0.0, 0.0, 0.0], [0.2, 0.3], T)
+
+
+def _stepped(start, inputs, T):
+    """The poses of holding inputs in turn, one step_exact call each: the readable definition."""
+    poses = [np.asarray(start, dtype=float)]
+    for u in inputs:
+        poses.append(step_exact(poses[-1], u, T))
+    return np.array(poses)
+
+
+@pytest.mark.parametrize("T", [0.005, 0.1, 1.0])
+def test_integrate_exact_is_step_exact_bit_for_bit(T):
+    """The references' integration in arrays gives the poses of the step-by-step calls, exactly
+    (the same operations, the cumulative sums made in order), on straight and turning inputs."""
+    poses, u = cases()
+    np.testing.assert_array_equal(integrate_exact(poses[0], u, T), _stepped(poses[0], u, T))
+
+
+@pytest.mark.parametrize("path, T", [("paper", 0.005), ("figure8", 0.1), ("sine", 0.05), ("umbmark_cw", 0.2)])
+def test_references_are_the_stepped_poses(path, T):
+    ref = PATHS.create(path, T, {})
+    np.testing.assert_array_equal(ref.poses, _stepped(ref.poses[0], ref.inputs, T))
+
+
+def test_pair_forms_are_the_array_forms():
+    _, u = cases()
+    w = wheel_speeds(u, 0.06, 0.2)
+    for (u1, u2), (wr, wl) in zip(u.tolist(), w.tolist()):
+        assert wheel_speed_pair(u1, u2, 0.06, 0.2) == (wr, wl)
+    b = body_velocities(w, 0.06, 0.2)
+    for (wr, wl), pair in zip(w.tolist(), b.tolist()):
+        assert body_velocity_pair(wr, wl, 0.06, 0.2) == tuple(pair)
+
+
+@pytest.mark.parametrize("T", [0.005, 0.5, 1.0])
+def test_psi_of_one_number_is_psi_of_its_array(T):
+    """A controller's psi(float) skips the array steps; its value is the 0-d array's, bit for bit."""
+    _, u = cases()
+    for u2 in [*u[:, 1].tolist(), 0.0, -0.0, 1e-300, 5e-324, 2 * np.pi / T]:
+        assert psi(u2, T) == float(psi(np.asarray(u2), T)), u2

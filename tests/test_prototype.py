@@ -10,6 +10,7 @@ import pytest
 from dwmr.plants.base import Hold, PlantFailure
 from dwmr.plants.prototype.model import ModelParams
 from dwmr.plants.prototype.motor import MotorParams
+from dwmr.plants.prototype.physics import LIFT_LIMIT, unwrapped_yaw
 from dwmr.plants.prototype.plant import MujocoPlant
 
 EXTRAS = {"v_r", "v_l", "omega_r", "omega_l", "u1_meas", "u2_meas", "sat"}
@@ -234,3 +235,35 @@ def test_heading_is_continuous_over_turns():
     assert np.max(np.abs(np.diff(th))) < 0.01  # 1 ms at 1 rad/s is 1 mrad
     assert holds[-1].true[2] == pytest.approx(3.0 + 13.0, abs=0.05)
     assert holds[-1].measured[2] == pytest.approx(holds[-1].true[2], abs=0.05)
+
+
+def test_unwrapped_yaw_is_the_plain_definition():
+    """The in-place unwrapping is the plain formula's values exactly: np.diff from the heading
+    before, wrapped into [-pi, pi), summed, snapped to yaw + 2 pi k; on a yaw through +-pi and a
+    heading many turns away."""
+    yaw = np.concatenate([np.linspace(2.9, 3.4, 300), np.linspace(3.4, 2.0, 200)])
+    yaw = np.angle(np.exp(1j * yaw))  # wrapped, as arctan2 gives it
+    q = np.zeros((len(yaw), 7))
+    q[:, 3], q[:, 6] = np.cos(yaw / 2), np.sin(yaw / 2)
+    w, x, y, z = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
+    atan = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    for before in (2.9, 2.9 + 8 * np.pi, -3.0 - 6 * np.pi):
+        steps = (np.diff(atan, prepend=before) + np.pi) % (2.0 * np.pi) - np.pi
+        theta = before + np.cumsum(steps)
+        plain = atan + 2.0 * np.pi * np.round((theta - atan) / (2.0 * np.pi))
+        np.testing.assert_array_equal(unwrapped_yaw(q, before), plain)
+        assert np.max(np.abs(np.diff(plain))) < 0.01
+
+
+def test_lift_is_caught_on_any_row():
+    """The check's test on the highest row flags a hold exactly when a row is over the limit."""
+    physics = MujocoPlant(0.5).physics
+    t = 0.001 * np.arange(1, 6)
+    q = np.zeros((5, 7))
+    q[:, 2] = physics.rest_z
+    q[:, 3] = 1.0
+    q[2, 2] += 0.99 * LIFT_LIMIT
+    physics.check(q, np.zeros((5, 2)), t, 0.0, 0.005)
+    q[3, 2] += 1.1 * LIFT_LIMIT
+    with pytest.raises(PlantFailure, match=r"left the floor at t = 0\.004 s \(axle 5\.5 mm"):
+        physics.check(q, np.zeros((5, 2)), t, 0.0, 0.005)

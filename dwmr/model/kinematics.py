@@ -18,6 +18,12 @@ def psi(u2: np.ndarray | float, T: float) -> np.ndarray:
     Written as (T/2) sinc(T u2 / (2 pi)) so that it is exact and smooth through u2 = 0:
     numpy's sinc uses the series near 0 instead of dividing two tiny numbers.
     """
+    if type(u2) is float:  # a controller's one number: np.sinc's sin(pi x) / (pi x) without its array steps
+        x = 0.5 * T * u2 / math.pi
+        if x == 0.0:
+            return 0.5 * T
+        y = math.pi * x
+        return 0.5 * T * (float(np.sin(y)) / y)
     return 0.5 * T * np.sinc(0.5 * T * np.asarray(u2, dtype=float) / np.pi)
 
 
@@ -70,6 +76,29 @@ def step_exact(pose: np.ndarray, u: np.ndarray, T: float) -> np.ndarray:
     )
 
 
+def integrate_exact(start: np.ndarray, inputs: np.ndarray, T: float) -> np.ndarray:
+    """Poses 0 .. n of holding inputs (n, 2) in turn from `start` (3,), as n calls of step_exact,
+    bit for bit, in a few array operations: every term of eq. 6 is elementwise, and each pose
+    component is its previous value plus a term, a cumulative sum, whose additions numpy makes
+    in order (np.add.accumulate), as the calls do."""
+    T = check_period(T)
+    start, inputs = _pose_and_input(start, inputs)
+    if start.shape != (3,) or inputs.ndim != 2:
+        raise ValueError(f"start must be one pose (3,) and inputs a sequence (n, 2), got {start.shape}, {inputs.shape}")
+    u1, u2 = inputs[:, 0], inputs[:, 1]
+    poses = np.empty((len(inputs) + 1, 3))
+    poses[0] = start
+    poses[1:, 2] = T * u2
+    theta = np.cumsum(poses[:, 2], out=poses[:, 2])
+    gamma = theta[:-1] + 0.5 * T * u2
+    chord = 2.0 * u1 * psi(u2, T)
+    poses[1:, 0] = chord * np.cos(gamma)
+    poses[1:, 1] = chord * np.sin(gamma)
+    np.cumsum(poses[:, 0], out=poses[:, 0])
+    np.cumsum(poses[:, 1], out=poses[:, 1])
+    return poses
+
+
 def step_euler(pose: np.ndarray, u: np.ndarray, T: float) -> np.ndarray:
     """Pose after T seconds by forward Euler on eq. 1 (the approximate model); checked as step_exact."""
     T = check_period(T)
@@ -89,12 +118,21 @@ def wheel_speeds(u: np.ndarray, r: float, l: float) -> np.ndarray:
     omega_r = (u1 + l u2) / r, omega_l = (u1 - l u2) / r.
     """
     u = np.asarray(u, dtype=float)
-    u1, u2 = u[..., 0], u[..., 1]
-    return np.stack([(u1 + l * u2) / r, (u1 - l * u2) / r], axis=-1)
+    return np.stack(wheel_speed_pair(u[..., 0], u[..., 1], r, l), axis=-1)
+
+
+def wheel_speed_pair(u1: float, u2: float, r: float, l: float) -> tuple[float, float]:
+    """wheel_speeds on two numbers (or two arrays): plain floats where a hold's numpy call would
+    cost more than the arithmetic; the same operations, so the same bits."""
+    return (u1 + l * u2) / r, (u1 - l * u2) / r
 
 
 def body_velocities(omega: np.ndarray, r: float, l: float) -> np.ndarray:
     """(u1, u2) from wheel speeds (omega_r, omega_l): u1 = r(wr + wl)/2, u2 = r(wr - wl)/(2l)."""
     omega = np.asarray(omega, dtype=float)
-    wr, wl = omega[..., 0], omega[..., 1]
-    return np.stack([0.5 * r * (wr + wl), 0.5 * r * (wr - wl) / l], axis=-1)
+    return np.stack(body_velocity_pair(omega[..., 0], omega[..., 1], r, l), axis=-1)
+
+
+def body_velocity_pair(wr: float, wl: float, r: float, l: float) -> tuple[float, float]:
+    """body_velocities on two numbers (or two arrays), as wheel_speed_pair."""
+    return 0.5 * r * (wr + wl), 0.5 * r * (wr - wl) / l

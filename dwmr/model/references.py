@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dwmr.model.kinematics import psi, step_exact
+from dwmr.model.kinematics import integrate_exact, psi, step_exact
 from dwmr.model.paths.curve import Curve, lines_and_arcs
 
 PREVIEW = 3  # eq. 14 needs y2d[k+3]
@@ -75,10 +75,13 @@ class Reference:
         curve, arc: the continuous path and the trajectory's arc length along it at the samples
         0 .. len(inputs) (at rest at its end over the preview)."""
         inputs = np.concatenate([np.asarray(inputs, dtype=float), np.zeros((PREVIEW, 2))])
-        poses = np.empty((len(inputs) + 1, 3))
-        poses[0] = start
-        for k, u in enumerate(inputs):
-            poses[k + 1] = step(poses[k], u, T)
+        if step is step_exact:  # the same poses, in arrays (62 us a sample in step_exact's calls)
+            poses = integrate_exact(start, inputs, T)
+        else:
+            poses = np.empty((len(inputs) + 1, 3))
+            poses[0] = start
+            for k, u in enumerate(inputs):
+                poses[k + 1] = step(poses[k], u, T)
         if rates is None:
             rates = np.column_stack([np.vstack([inputs, np.zeros((1, 2))]), np.zeros(len(poses))])
         else:

@@ -30,9 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
-import numpy as np
-
-from dwmr.model.kinematics import wheel_speeds
+from dwmr.model.kinematics import wheel_speed_pair
 from dwmr.plants.prototype.motor import MotorParams, feedforward_voltage, identified
 from dwmr.model.geometry import NOMINAL
 from dwmr.validation import non_negative_value, positive_value
@@ -104,7 +102,8 @@ class InnerLoopParams:
         Section 5.1's matrix is the forward map; this is its inverse, with a radius per wheel:
         omega_r = (u1 + l u2) / r_R, omega_l = (u1 - l u2) / r_L, l = half the separation."""
         r_r, r_l, b = self.geometry  # x / 1.0 / r is x / r: the nominal arithmetic, bit for bit
-        return tuple((wheel_speeds(np.array([u1, u2]), 1.0, 0.5 * b) / np.array([r_r, r_l])).tolist())
+        w_r, w_l = wheel_speed_pair(u1, u2, 1.0, 0.5 * b)
+        return w_r / r_r, w_l / r_l
 
     def as_dict(self) -> dict:
         return asdict(self)

@@ -31,6 +31,8 @@ SETTLE_TIME = 1.0  # s of settling at construction to find the resting height an
 
 _BAD_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
                  mujoco.mjtWarning.mjWARN_BADQVEL)
+_BAD_INDEX = np.array([int(w) for w in _BAD_WARNINGS])  # into MjData.warning.number
+all_of, highest = np.logical_and.reduce, np.maximum.reduce
 
 
 @functools.lru_cache(maxsize=32)
@@ -115,7 +117,8 @@ class RobotPhysics:
 
     # -- health checks ---------------------------------------------------------------------
     def _warning_count(self) -> int:
-        return sum(int(self.data.warning[w].number) for w in _BAD_WARNINGS)
+        # one read of the counters' array (a view), not a Python object per warning
+        return int(self.data.warning.number[_BAD_INDEX].sum())
 
     def _check_warnings(self, t0: float, t1: float, what: str) -> None:
         names = [w.name for w in _BAD_WARNINGS if self.data.warning[w].number > 0]
@@ -130,21 +133,29 @@ class RobotPhysics:
             # MuJoCo resets a diverged state silently; only its warning counters tell
             self._warn0 = self._warning_count()
             self._check_warnings(t0, t1, "hold")
-        if not (np.isfinite(q).all() and np.isfinite(v).all()):
+        # ufuncs' own reductions, not the array methods' Python wrappers: a hold's rows are few
+        if not (all_of(np.isfinite(q), axis=None) and all_of(np.isfinite(v), axis=None)):
             k = int(np.argmin(np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)))
             raise PlantFailure(f"non-finite simulator state at t = {t[k]:.3f} s")
+        # the highest row and the most tilted one first (rounding is monotone, so a row is over a
+        # limit only if one of these is): a handful of array operations a hold when nothing is wrong
+        x, y = q[:, 4], q[:, 5]
+        if (highest(q[:, 2]) - self.rest_z > LIFT_LIMIT
+                or 1.0 - 2.0 * float(highest(x * x + y * y)) < COS_TILT_LIMIT):
+            self._left_floor(q, t)
+
+    def _left_floor(self, q: np.ndarray, t: np.ndarray) -> None:
+        """PlantFailure naming the first row of q (times t) off the floor."""
         x, y = q[:, 4], q[:, 5]
         lift = q[:, 2] - self.rest_z
         # the tilt of the chassis' z axis: cos(tilt) = 1 - 2 (x^2 + y^2) of its quaternion
         cos_tilt = 1.0 - 2.0 * (x * x + y * y)
-        bad = (lift > LIFT_LIMIT) | (cos_tilt < COS_TILT_LIMIT)
-        if bad.any():
-            k = int(np.argmax(bad))
-            tilt = math.acos(min(1.0, max(-1.0, float(cos_tilt[k]))))
-            raise PlantFailure(
-                f"robot left the floor at t = {t[k]:.3f} s (axle {1000 * lift[k]:.1f} mm above rest, "
-                f"tilt {tilt:.3f} rad; limits {1000 * LIFT_LIMIT:.0f} mm, {TILT_LIMIT} rad)"
-            )
+        k = int(np.argmax((lift > LIFT_LIMIT) | (cos_tilt < COS_TILT_LIMIT)))
+        tilt = math.acos(min(1.0, max(-1.0, float(cos_tilt[k]))))
+        raise PlantFailure(
+            f"robot left the floor at t = {t[k]:.3f} s (axle {1000 * lift[k]:.1f} mm above rest, "
+            f"tilt {tilt:.3f} rad; limits {1000 * LIFT_LIMIT:.0f} mm, {TILT_LIMIT} rad)"
+        )
 
 
 def unwrapped_yaw(q: np.ndarray, theta_before: float) -> np.ndarray:
@@ -153,7 +164,15 @@ def unwrapped_yaw(q: np.ndarray, theta_before: float) -> np.ndarray:
     unwrapping, the value without its round-off)."""
     w, x, y, z = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
     yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    steps = np.diff(yaw, prepend=theta_before)
-    steps = (steps + np.pi) % (2.0 * np.pi) - np.pi
-    theta = theta_before + np.cumsum(steps)
-    return yaw + 2.0 * np.pi * np.round((theta - yaw) / (2.0 * np.pi))
+    # the steps from theta_before, as np.diff(yaw, prepend=theta_before) without its copies, wrapped
+    steps = yaw.copy()
+    steps[0] -= theta_before
+    steps[1:] -= yaw[:-1]
+    steps += np.pi
+    np.remainder(steps, 2.0 * np.pi, out=steps)
+    steps -= np.pi
+    theta = np.cumsum(steps, out=steps)
+    theta += theta_before
+    theta -= yaw
+    theta /= 2.0 * np.pi
+    return yaw + 2.0 * np.pi * np.rint(theta, out=theta)

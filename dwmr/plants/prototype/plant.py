@@ -24,7 +24,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from dwmr.model.kinematics import body_velocities, check_period
+from dwmr.model.kinematics import body_velocity_pair, check_period
 from dwmr.validation import build
 from dwmr.plants.base import Hold
 from dwmr.plants.prototype.faults import Faults
@@ -97,6 +97,11 @@ class MujocoPlant:
         self.friction = (StribeckFriction(self.model, self.physics.wheel_dof, motors)
                          if any(m.sticks for m in motors) else None)
         self._trace = TraceBuffer(self.n, trace_every, self.model.nq)
+        # the trace rows' times from the sample's start, and the buffer column behind each trace
+        # column (t and theta0, columns 0 and 3, are overwritten)
+        self._tick_times = self.dt * trace_every * np.arange(1, self._trace.rows + 1)
+        qr, ql = self.physics.wheel_qpos
+        self._trace_source = np.array([0, 0, 1, 0, qr, ql, self.model.nq, self.model.nq + 1])
         self.reset(np.zeros(3))
 
     @classmethod
@@ -164,7 +169,7 @@ class MujocoPlant:
         cpw = lp.counts_per_wheel_rad
         omega_r = (sums.cr - c0r) / (cpw * T)
         omega_l = (sums.cl - c0l) / (cpw * T)
-        u1_meas, u2_meas = body_velocities(np.array([omega_r, omega_l]), lp.wheel_radius, lp.half_axle).tolist()
+        u1_meas, u2_meas = body_velocity_pair(omega_r, omega_l, lp.wheel_radius, lp.half_axle)
         extras = {
             "v_r": sum_vr / n,
             "v_l": sum_vl / n,
@@ -175,25 +180,20 @@ class MujocoPlant:
             "sat": sums.saturated / n,
         }
         s = self._state
-        true = np.array([trace[-1, 1], trace[-1, 2], trace[-1, 3]])
+        true = trace[-1, 1:4].copy()
         return Hold(measured=np.array([s.ox, s.oy, s.oth]), true=true, extras=extras, trace=trace)
 
     def _make_trace(self, t0: float, rows: int) -> np.ndarray:
         """The sample's trace rows, checked for health (PlantFailure naming the time)."""
-        buf = self._trace
-        q, v = buf.q(rows), buf.voltages(rows)
-        t = t0 + self.dt * self.trace_every * np.arange(1, rows + 1)
+        block = self._trace.buf[:rows]
+        nq = self.model.nq
+        q, v = block[:, :nq], block[:, nq:]
+        t = t0 + self._tick_times[:rows]
         # t0 + T, not data.time: MuJoCo's reset of a diverged state zeroes it
         self.physics.check(q, v, t, t0, t0 + self.T)
-        qr, ql = self.physics.wheel_qpos
-        out = np.empty((rows, len(self.trace_columns)))
+        out = block.take(self._trace_source, axis=1)  # x1, x2, the wheels and the voltages in place, one copy
         out[:, 0] = t
-        out[:, 1] = q[:, 0]
-        out[:, 2] = q[:, 1]
         out[:, 3] = unwrapped_yaw(q, self._theta_true)
-        out[:, 4] = q[:, qr]
-        out[:, 5] = q[:, ql]
-        out[:, 6:8] = v
         return out
 
     def describe(self) -> dict:
