@@ -135,7 +135,7 @@ def test_bench_prints_its_figures():
     res = dwmr("bench", "--seconds", "0.2", "--repeats", "1", "--paper-repeats", "1", "--scaling-repeats", "1")
     assert res.returncode == 0, res.stderr
     for label in ("raw mj_step", "full plant", "ratio plant/raw", "paper run", "writing run.rrd", "mpc", "lqr",
-                  "run cost vs samples"):
+                  "run cost vs samples", "per-sample cost"):
         assert label in res.stdout
 
 

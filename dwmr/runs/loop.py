@@ -127,16 +127,17 @@ def step(k: int, action: Action, columns: tuple[str, ...], plant: Plant, referen
     calls it for every sample; so does the Gymnasium environment (dwmr.gym), with its agent's
     action."""
     hold = plant.hold(action.u1, action.u2)
-    ref = reference.poses[k]
+    # the poses as Python floats: the same values, without a numpy scalar per column
+    pose, ref = np.asarray(measured, dtype=float).tolist(), reference.poses[k].tolist()
     row = {"k": k, "t": k * reference.T}
-    row.update(zip(POSE, measured))
+    row.update(zip(POSE, pose))
     for col in columns:
         row[col] = action.columns[col]
     row.update(zip(REFERENCE, ref))
-    row.update(zip(("u1_d", "u2_d"), reference.inputs[k]))
+    row.update(zip(("u1_d", "u2_d"), reference.inputs[k].tolist()))
     row.update({"u1": action.u1, "u2": action.u2})
-    row.update(zip(("e1", "e2", "e3"), measured - ref))
-    row.update(zip(TRUE, true))
+    row.update(zip(("e1", "e2", "e3"), (m - r for m, r in zip(pose, ref))))
+    row.update(zip(TRUE, np.asarray(true, dtype=float).tolist()))
     row.update(hold.extras)
     return row, hold
 

@@ -26,7 +26,9 @@ And the cost of a run against its number of samples: the paper path on the kinem
 T = 0.04 s and at T = 0.01 s (4 times the samples and trace points), from zero and from an
 initial error, simulation and metrics (best of `--scaling-repeats`, in CPU time of this process,
 which other processes on a shared machine disturb less than wall time): the ratio should be
-about 4.
+about 4. Last, what a controller sample costs beyond its physics ticks: the paper run on MuJoCo at
+T = 0.05 s and T = 0.005 s (ten times the samples, the same ticks), the slope of CPU time against
+samples (target: at most 100 us).
 """
 from __future__ import annotations
 
@@ -240,6 +242,29 @@ def samples_scaling(repeats: int = 3) -> list[dict]:
     return out
 
 
+OVERHEAD_T = (0.05, 0.005)  # s: the paper run on MuJoCo at 1,401 and 14,001 samples, the same ~70,000 ticks
+
+
+def sample_overhead(repeats: int = 3) -> dict:
+    """The cost of a controller sample beyond its physics ticks: the paper run on MuJoCo (loop and
+    metrics, no files, best of repeats in CPU time) at the two periods of OVERHEAD_T, which
+    differ in their samples and not in their ticks; the slope of cost against samples."""
+    from dwmr.logs.metrics import compute_metrics
+    from dwmr.runs.spec import RunSpec, simulate
+
+    cost = {}
+    for T in OVERHEAD_T:
+        best = np.inf
+        for _ in range(repeats):
+            t = time.process_time()
+            log = simulate(RunSpec(path="paper", T=T))
+            compute_metrics(log)
+            best = min(best, time.process_time() - t)
+        cost[T] = (best, log.samples)
+    (c0, n0), (c1, n1) = (cost[T] for T in OVERHEAD_T)
+    return {"cost": cost, "per_sample_us": 1e6 * (c1 - c0) / (n1 - n0)}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = Parser(prog="dwmr bench", description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=number_in(0.01, 600.0, "simulated seconds"), default=5.0,
@@ -280,6 +305,10 @@ def main(argv: list[str] | None = None) -> int:
         (w0, n0), (w1, n1) = (r["walls"][T] for T in SCALING_T)
         print(f"run cost vs samples: paper, kinematic, initial error {','.join(f'{e:g}' for e in r['init_error'])}: "
               f"{n0} samples {w0:.2f} s, {n1} samples {w1:.2f} s (CPU): x{w1 / w0:.2f} for x{n1 / n0:.2f} the samples")
+    o = sample_overhead(args.scaling_repeats)
+    (c0, n0), (c1, n1) = (o["cost"][T] for T in OVERHEAD_T)
+    print(f"per-sample cost: paper on MuJoCo, {n0} samples {c0:.2f} s, {n1} samples {c1:.2f} s (CPU, the same "
+          f"ticks): {o['per_sample_us']:.0f} us a sample beyond its ticks (target <= 100)")
     return 0
 
 

@@ -31,7 +31,10 @@ SETTLE_TIME = 1.0  # s of settling at construction to find the resting height an
 
 _BAD_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
                  mujoco.mjtWarning.mjWARN_BADQVEL)
-_BAD_INDEX = np.array([int(w) for w in _BAD_WARNINGS])  # into MjData.warning.number
+# their slots in MjData.warning.number, adjacent (3, 4, 5): one slice of the counters a hold
+_BAD_SLOTS = slice(min(map(int, _BAD_WARNINGS)), max(map(int, _BAD_WARNINGS)) + 1)
+if _BAD_SLOTS.stop - _BAD_SLOTS.start != len(_BAD_WARNINGS):
+    raise RuntimeError(f"MuJoCo's warnings {[w.name for w in _BAD_WARNINGS]} are no longer adjacent")
 all_of, highest = np.logical_and.reduce, np.maximum.reduce
 
 
@@ -118,7 +121,7 @@ class RobotPhysics:
     # -- health checks ---------------------------------------------------------------------
     def _warning_count(self) -> int:
         # one read of the counters' array (a view), not a Python object per warning
-        return int(self.data.warning.number[_BAD_INDEX].sum())
+        return sum(self.data.warning.number[_BAD_SLOTS].tolist())
 
     def _check_warnings(self, t0: float, t1: float, what: str) -> None:
         names = [w.name for w in _BAD_WARNINGS if self.data.warning[w].number > 0]
@@ -171,7 +174,7 @@ def unwrapped_yaw(q: np.ndarray, theta_before: float) -> np.ndarray:
     steps += np.pi
     np.remainder(steps, 2.0 * np.pi, out=steps)
     steps -= np.pi
-    theta = np.cumsum(steps, out=steps)
+    theta = np.add.accumulate(steps, out=steps)  # np.cumsum without its Python wrapper
     theta += theta_before
     theta -= yaw
     theta /= 2.0 * np.pi
