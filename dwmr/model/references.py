@@ -75,7 +75,7 @@ class Reference:
         curve, arc: the continuous path and the trajectory's arc length along it at the samples
         0 .. len(inputs) (at rest at its end over the preview)."""
         inputs = np.concatenate([np.asarray(inputs, dtype=float), np.zeros((PREVIEW, 2))])
-        if step is step_exact:  # the same poses, in arrays (62 us a sample in step_exact's calls)
+        if step is step_exact:  # the same poses, bit for bit, in a few array operations
             poses = integrate_exact(start, inputs, T)
         else:
             poses = np.empty((len(inputs) + 1, 3))

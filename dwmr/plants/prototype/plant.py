@@ -185,9 +185,8 @@ class MujocoPlant:
 
     def _make_trace(self, t0: float, rows: int) -> np.ndarray:
         """The sample's trace rows, checked for health (PlantFailure naming the time)."""
-        block = self._trace.buf[:rows]
-        nq = self.model.nq
-        q, v = block[:, :nq], block[:, nq:]
+        buf = self._trace
+        block, q, v = buf.buf[:rows], buf.q(rows), buf.voltages(rows)
         t = t0 + self._tick_times[:rows]
         # t0 + T, not data.time: MuJoCo's reset of a diverged state zeroes it
         self.physics.check(q, v, t, t0, t0 + self.T)
