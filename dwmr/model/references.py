@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dwmr.model.kinematics import psi, step_exact
+from dwmr.model.kinematics import integrate_exact, psi, step_exact
 from dwmr.model.paths.curve import Curve, lines_and_arcs
 from dwmr.model.bounds import check_length, sample_count
 from dwmr.model.paths.files import MIN_GAP_M
@@ -81,10 +81,13 @@ class Reference:
         curve, arc: the continuous path and the trajectory's arc length along it at the samples
         0 .. len(inputs) (at rest at its end over the preview)."""
         inputs = np.concatenate([np.asarray(inputs, dtype=float), np.zeros((PREVIEW, 2))])
-        poses = np.empty((len(inputs) + 1, 3))
-        poses[0] = start
-        for k, u in enumerate(inputs):
-            poses[k + 1] = step(poses[k], u, T)
+        if step is step_exact:  # the same poses, bit for bit, in a few array operations
+            poses = integrate_exact(start, inputs, T)
+        else:
+            poses = np.empty((len(inputs) + 1, 3))
+            poses[0] = start
+            for k, u in enumerate(inputs):
+                poses[k + 1] = step(poses[k], u, T)
         if rates is None:
             rates = np.column_stack([np.vstack([inputs, np.zeros((1, 2))]), np.zeros(len(poses))])
         else:
