@@ -193,6 +193,11 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # `dwmr run ... | head`: the run is written, its summary has nowhere to go
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+    except OSError as exc:  # the disk failed the writing (full, read-only, gone): the claim was undone
+        from dwmr.runs.folders import os_error
+
+        print(f"dwmr: error: {os_error(exc)}; this run was not written, and --out is as it was", file=sys.stderr)
+        return 1
     finally:
         for s, h in handlers.items():
             signal.signal(s, h)

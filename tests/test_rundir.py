@@ -296,3 +296,102 @@ def test_ctrl_c_or_sigterm_during_a_run_is_one_line_and_leaves_the_previous_run(
     assert proc.returncode == code
     assert len(err.strip().splitlines()) == 1 and "interrupted" in err and "Traceback" not in err, err
     assert tree(cwd) == before
+
+
+def test_a_users_folder_in_place_of_a_listed_file_makes_it_not_a_run_directory(cwd, capsys):
+    """Only names were checked once: a folder of the user's named like a listed file was deleted."""
+    assert run_cli(capsys, "--out", "r")[0] == 0
+    (cwd / "r" / "signals.csv").unlink()
+    (cwd / "r" / "signals.csv").mkdir()
+    (cwd / "r" / "signals.csv" / "notes.txt").write_text("mine")
+    before = tree(cwd)
+    code, err = run_cli(capsys, "--out", "r")
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "signals.csv is not a plain file" in err, err
+    assert tree(cwd) == before
+
+
+def test_hidden_folders_with_dwmr_like_names_are_never_touched(cwd, capsys):
+    """Only dwmr's exact temporary names whose marker names the target they hash from, and whose
+    writer is dead, are removed or put back: a user's copies, whatever they are called, are not."""
+    assert run_cli(capsys, "--out", "r")[0] == 0
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    marker = json.loads((cwd / "r" / folders.MARKER).read_text())
+    own_hash = folders._temp_name(cwd / "r", folders.ASIDE_PREFIX)
+    copies = {
+        ".dwmr-w-backup": marker,  # a backup of a run
+        folders.ASIDE_PREFIX + "0" * 16 + f"-{dead.pid}": {**marker, "writer": {**marker["writer"], "pid": dead.pid}},
+        own_hash + f"-{dead.pid}": marker,  # its marker names another writer than its pid
+        folders.TEMP_PREFIX + "f" * 16: {**marker, "complete": False, "writer": {**marker["writer"], "pid": dead.pid}},
+    }
+    for name, m in copies.items():
+        (cwd / name).mkdir()
+        for f in (cwd / "r").iterdir():
+            (cwd / name / f.name).write_bytes(f.read_bytes())
+        (cwd / name / folders.MARKER).write_text(json.dumps(m))
+    (cwd / ".dwmr-w-backup" / "notes.txt").write_text("mine")
+    (cwd / ".dwmr-w-mine").mkdir()  # empty, but not of dwmr's pattern
+    (cwd / "r").rename(cwd / "old-r")  # the copies' target free: nothing may be put back there
+    before = tree(cwd)
+    assert run_cli(capsys, "--out", "o")[0] == 0
+    assert {k: v for k, v in tree(cwd).items() if not k.startswith("o/") and k != "o"} == before
+
+
+def test_out_through_the_parent_replaces_the_run(cwd, capsys):
+    assert run_cli(capsys, "--out", "r", "--T", "0.5")[0] == 0
+    code, err = run_cli(capsys, "--out", "r/../r", "--T", "0.25")
+    assert code == 0, err
+    assert json.loads((cwd / "r" / "metrics.json").read_text())["T"] == 0.25
+    assert sorted(p.name for p in cwd.iterdir()) == ["r"]
+
+
+def test_a_replacement_that_fails_midway_puts_the_old_run_back(cwd, capsys, monkeypatch):
+    """A full disk or a vanished folder between the two renames: one line, exit 1, and the old run
+    at --out as it was."""
+    assert run_cli(capsys, "--out", "r")[0] == 0
+    before = tree(cwd)
+    rename = os.rename
+
+    def failing(src, dst):
+        if Path(src).name.startswith(folders.TEMP_PREFIX):
+            raise OSError(28, "No space left on device", str(dst))
+        rename(src, dst)
+
+    monkeypatch.setattr(folders.os, "rename", failing)
+    code, err = run_cli(capsys, "--out", "r", "--T", "0.25")
+    assert code == 1 and err.strip().count("\n") == 0 and "No space left on device" in err, err
+    assert tree(cwd) == before
+
+
+def test_a_marker_write_that_fails_leaves_no_partial_file(tmp_path, monkeypatch):
+    """The old run's marker is rewritten before it is set aside: a full disk then must not leave a
+    `.part` file that would make the run no longer a run directory."""
+    monkeypatch.setattr(folders.os, "replace", lambda *a: (_ for _ in ()).throw(OSError(28, "No space left")))
+    with pytest.raises(OSError):
+        folders.write_marker(tmp_path, {"format": folders.FORMAT, "files": {}})
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_mount_point_is_refused_before_the_run(cwd, capsys, monkeypatch):
+    (cwd / "mnt").mkdir()
+    monkeypatch.setattr(rundir.os.path, "ismount", lambda p: Path(p) == cwd / "mnt")
+    code, err = run_cli(capsys, "--out", "mnt")
+    assert code == 2 and "is a mount point" in err and not any((cwd / "mnt").iterdir())
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_FSIZE and SIGXFSZ as on Linux")
+def test_a_disk_that_fills_while_run_rrd_is_written_fails_in_one_line(tmp_path):
+    """A file-size limit makes every write past 300 kB fail, as a full disk does: the run ends
+    with one line and status 1, promptly (rerun's own file sink once blocked here, or left a
+    truncated run.rrd in a run reported as written), and nothing is left behind."""
+    import resource
+
+    def limit():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (300_000, 300_000))
+
+    p = subprocess.run([sys.executable, "-m", "dwmr", "run", "paper", "--plant", "kinematic", "--no-figures",
+                        "--out", "r"], cwd=tmp_path, preexec_fn=limit, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 1 and p.stderr.strip().count("\n") == 0, p.stderr
+    assert "File too large" in p.stderr and list(tmp_path.iterdir()) == []

@@ -128,7 +128,18 @@ CORRUPTIONS = {
     "marker incomplete": lambda d: _edit_marker(d, complete=False),
     "another spec's run": lambda d: _edit_marker(d, spec="0" * 64),
     "marker garbage": lambda d: (d / folders.MARKER).write_text("{"),
+    "signals.csv a digit changed": lambda d: _one_digit(d / "signals.csv"),
+    "metrics.json a digit changed": lambda d: _one_digit(d / "metrics.json", after='"max_position_error_true": '),
 }
+
+
+def _one_digit(path: Path, after: str = "\n") -> None:
+    """A same-size edit: the first digit after `after` changed, as a hand edit would."""
+    data = path.read_bytes()  # bytes: signals.csv's rows end in \r\n
+    i = data.index(after.encode()) + len(after)
+    while not data[i:i + 1].isdigit():
+        i += 1
+    path.write_bytes(data[:i] + str((int(data[i:i + 1]) + 1) % 10).encode() + data[i + 1:])
 
 
 def _same_size(path: Path, text: str) -> None:
@@ -157,6 +168,8 @@ def test_a_corrupt_run_folder_is_recomputed_and_the_sweep_says_so(tmp_path, capf
     assert rows[0]["failure"] == "" and rows[0]["samples"] == 30
     assert rundir.verify_run(d, s[0].as_config())[1] == ""
     assert "1 to run (recomputed: 1 " in err, err
+    if "digit" in kind:  # the edited value never reaches a row: the recomputed run's does
+        assert "changed" in err and rows[0] == sweep(s, tmp_path, workers=1, progress=False, rrd=True)[0]
 
 
 def test_a_copied_run_of_another_spec_is_not_used(tmp_path):
@@ -406,3 +419,31 @@ def test_a_run_killed_with_sigkill_leaves_a_temporary_the_next_run_removes(tmp_p
     assert (tmp_path / "r" / "metrics.json").read_bytes() == before
     assert subprocess.run([*cmd, "--out", "other"], cwd=tmp_path).returncode == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["other", "r"]
+
+
+@pytest.mark.parametrize("form", ["hashes", "a list"])
+def test_a_study_marker_removes_only_its_own_partial_tables_whatever_it_lists(tmp_path, capsys, form):
+    """A study folder's marker is data from disk: of the partial tables it lists, a sweep that
+    completes removes only plain `.partial.` names in the folder whose content is as dwmr wrote it
+    (their sha256); a path outside, an absolute one, an edited table or a list without hashes
+    remove nothing."""
+    from dwmr.cli import main
+
+    study = tmp_path / "a" / "S"
+    study.mkdir(parents=True)
+    outside = tmp_path / "thesis.txt"
+    outside.write_text("my thesis")
+    ours, edited = study / "results.partial.csv", study / "results.partial.md"
+    ours.write_text("T,max_position_error_true\n")
+    edited.write_text("| T |\n")
+    digest = {p: folders.file_record(p)["sha256"] for p in (outside, ours)}
+    names = {"../../thesis.txt": digest[outside], str(outside): digest[outside], ours.name: digest[ours],
+             edited.name: digest[ours], f"../S/{ours.name}": digest[ours]}
+    listed = names if form == "hashes" else sorted(names)
+    (study / STUDY_MARKER).write_text(json.dumps({"format": "dwmr-study", "study": "dwmr sweep", "partial": listed}))
+    grid = tmp_path / "g.toml"
+    grid.write_text('path = "circle"\nplant = "kinematic"\n[grid]\nT = [0.5]\n')
+    assert main(["sweep", str(grid), "--out", str(study), "--no-rrd", "--no-figures"]) == 0
+    assert outside.read_text() == "my thesis" and edited.read_text() == "| T |\n"
+    assert ours.exists() == (form == "a list")
+    assert json.loads((study / STUDY_MARKER).read_text())["partial"] == {}

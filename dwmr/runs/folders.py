@@ -73,6 +73,12 @@ def dumps(obj) -> str:
     return json.dumps(plain_json(obj), indent=2, allow_nan=False) + "\n"
 
 
+def os_error(exc: OSError) -> str:
+    """A filesystem error in one line: what failed, where (`No space left on device: r/run.rrd`)."""
+    where = f": {exc.filename}" if exc.filename else ""
+    return f"{exc.strerror or exc}{where}"
+
+
 # ---------------------------------------------------------------- what a run directory is
 
 def read_marker(folder: Path) -> dict | None:

@@ -120,6 +120,8 @@ def check_out(out, what: str = "--out") -> Path:
     if full.exists():
         if not full.is_dir():
             raise ValueError(f"{what} {shown}: exists and is not a folder")
+        if os.path.ismount(full):  # a run replaces its folder by rename, which a mount point refuses
+            raise ValueError(f"{what} {shown}: is a mount point; name a folder inside it")
         try:
             empty = not any(full.iterdir())
         except OSError as exc:
@@ -132,7 +134,8 @@ def check_out(out, what: str = "--out") -> Path:
     if not base.is_dir():
         raise ValueError(f"{what} {shown}: {base} is not a folder")
     if not os.access(base, os.W_OK | os.X_OK):
-        raise ValueError(f"{what} {shown}: cannot create a folder in {base} (permission denied)")
+        why = "a read-only filesystem" if _read_only(base) else "permission denied"
+        raise ValueError(f"{what} {shown}: cannot create a folder in {base} ({why})")
     if ".." in out.parts[:-1]:  # `r/../r`: r is renamed aside mid-way, so name the parent without walking r
         out = Path(os.path.realpath(out.parent)) / out.name
     return out
@@ -156,6 +159,13 @@ def refuse_protected(out, what: str = "--out") -> Path:
         raise ValueError(f"{what} {text}: is the working folder, the home folder or a folder above them; "
                          f"name a new folder")
     return full
+
+
+def _read_only(folder: Path) -> bool:
+    try:
+        return bool(os.statvfs(folder).f_flag & os.ST_RDONLY)
+    except (OSError, AttributeError):
+        return False
 
 
 def _existing_ancestor(p: Path) -> Path:

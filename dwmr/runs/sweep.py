@@ -492,7 +492,20 @@ def run_study(prog: str, out: Path, specs: list[RunSpec], labels: list[dict], ta
         return 2
     except Interrupted as stop:
         rows, suffix, signum = stop.rows, ".partial", stop.signum
-    finished = [{**label, **row} for label, row in zip(labels, rows) if row is not None]
+    except OSError as exc:  # the disk (full, read-only): what finished is kept
+        print(f"{prog}: error: {folders.os_error(exc)}; the finished runs are kept", file=sys.stderr)
+        return 1
+    try:
+        return _write_tables(prog, out, [{**label, **row} for label, row in zip(labels, rows) if row is not None],
+                             len(rows), tables, suffix, signum if suffix else 0)
+    except OSError as exc:
+        print(f"{prog}: error: {folders.os_error(exc)}; the tables were not all written, "
+              f"the finished runs are kept in {out / 'runs'}", file=sys.stderr)
+        return 1
+
+
+def _write_tables(prog: str, out: Path, finished: list[dict], total: int, tables, suffix: str, signum: int) -> int:
+    """run_study's end: the tables of the finished rows (`suffix` ".partial" after a stop by `signum`)."""
     marker = _study_marker(out)
     written: list[str] = []
 
@@ -509,7 +522,7 @@ def run_study(prog: str, out: Path, specs: list[RunSpec], labels: list[dict], ta
         marker["partial"] = {**_partial_tables(marker),
                              **{n: folders.file_record(out / n)["sha256"] for n in written if (out / n).is_file()}}
         _write_study_marker(out, marker)
-        print(f"{prog}: interrupted: {len(finished)} of {len(rows)} runs finished and kept in {out / 'runs'}; "
+        print(f"{prog}: interrupted: {len(finished)} of {total} runs finished and kept in {out / 'runs'}; "
               f"partial tables {out}/*.partial.*; run the same command again to resume", file=sys.stderr)
         return 128 + signum
     for stale, digest in _partial_tables(marker).items():  # this study's own partial tables, now superseded
