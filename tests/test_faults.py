@@ -157,6 +157,25 @@ def test_bad_values_are_rejected_by_name(kwargs, name):
     assert "\n" not in str(e.value)
 
 
+@pytest.mark.parametrize("kwargs", [{"payload_mass": 25.0}, {"payload_mass": -1.0}, {"payload_pos": (0.0, 0.6, 0.1)},
+                                    {"floor_friction": 0.0}, {"floor_friction": 2.5}])
+def test_a_fault_on_a_model_knob_is_checked_as_the_model_checks_it(kwargs):
+    """One home for a physical knob: a fault that changes the model's payload or floor friction
+    is refused where ModelParams refuses the same value, with the same line."""
+    with pytest.raises(ValueError) as model:
+        ModelParams(**kwargs)
+    with pytest.raises(ValueError) as fault:
+        Faults(**kwargs)
+    assert str(fault.value) == str(model.value)
+
+
+def test_a_payload_fault_keeps_the_models_payload_position_unless_it_gives_one():
+    params = ModelParams(payload_pos=(-0.05, 0.0, 0.2))
+    assert Faults(payload_mass=2.0).model_params(params).payload_pos == (-0.05, 0.0, 0.2)
+    assert Faults(payload_mass=2.0, payload_pos=(0.1, 0.0, 0.17)).model_params(params).payload_pos == (0.1, 0.0, 0.17)
+    assert Faults().model_params(params) is params
+
+
 def test_unknown_keys_and_plant_level_checks():
     with pytest.raises(ValueError, match="unknown Faults field.*encoder_nosie"):
         Faults.from_dict({"encoder_nosie": 1.0})

@@ -14,7 +14,8 @@ model mismatch (simulated robot / the nominal the controller uses)
     axle_scale: wheel separation, [0.9, 1.1].
     The scales multiply the ModelParams' values (by default those are the controller's nominal).
 contact
-    floor_friction: sliding friction of the wheel/floor contact, (0, 2]; None: the ModelParams'.
+    floor_friction: sliding friction of the wheel/floor contact; None: the ModelParams' (a change
+        of ModelParams.floor_friction, checked by its one check).
     slip_patch: (x, y, half_size_x, half_size_y, friction) in m, m, m, m, (coefficient), or None:
         a box whose top is SLIP_PATCH_BUMP (0.5 mm) above the floor, centred at (x, y), aligned
         with the world axes. Its `priority` (2) is above the wheels' (0), so the wheel/patch
@@ -36,9 +37,9 @@ gearbox friction (models/README.md: the friction model and its default values)
     IDEALISED_FRICTION (both 1) is the friction of the model before stiction: it reproduces
     that model's numbers bit for bit (tested).
 load
-    payload_mass: kg, [0, 20]; payload_pos: its centre in the chassis frame, m, each coordinate
-        in [-0.5, 0.5] (the centre-of-mass shift). The same 0.1 m box as ModelParams' payload;
-        give it in one of the two places, not both.
+    payload_mass: kg, 0: none; payload_pos: its centre in the chassis frame, m; None: the
+        ModelParams' (the centre-of-mass shift). A change of ModelParams' payload, the same
+        0.1 m box, with its ranges (model.check_payload); give it in one of the two places.
 actuation
     delay_s: the new wheel-speed setpoints (and feed-forward) take effect this long after the
         sample instant; until then the previous sample's act. A multiple of the physics timestep
@@ -59,7 +60,7 @@ from typing import Any
 import numpy as np
 
 from dwmr.plants.prototype.inner_loop import InnerLoopParams
-from dwmr.plants.prototype.model import ModelParams
+from dwmr.plants.prototype.model import ModelParams, check_floor_friction, check_payload
 from dwmr.validation import in_range
 
 NOMINAL_BATTERY_V = 12.0
@@ -87,7 +88,7 @@ class Faults:
     compensation_ratio: float | None = None
     gearbox_spread: float = 0.0
     payload_mass: float = 0.0
-    payload_pos: tuple[float, float, float] = (0.10, 0.0, 0.17)
+    payload_pos: tuple[float, float, float] | None = None
     delay_s: float = 0.0
     battery_start_v: float = NOMINAL_BATTERY_V
     battery_end_v: float = NOMINAL_BATTERY_V
@@ -100,7 +101,7 @@ class Faults:
         for name in ("radius_right_scale", "radius_left_scale", "axle_scale"):
             in_range(name, getattr(self, name), 0.9, 1.1, "(simulated / nominal)")
         if self.floor_friction is not None:
-            in_range("floor_friction", self.floor_friction, 0.0, 2.0, "(coefficient) or None", lo_open=True)
+            check_floor_friction(self.floor_friction)
         if self.slip_patch is not None:
             sp = self.slip_patch
             if isinstance(sp, (str, bytes)) or not hasattr(sp, "__len__") or len(sp) != 5:
@@ -118,13 +119,9 @@ class Faults:
         if self.compensation_ratio is not None:
             in_range("compensation_ratio", self.compensation_ratio, 0.0, 2.0, "(identified / true) or None")
         in_range("gearbox_spread", self.gearbox_spread, 0.0, 0.9, "(right x (1 + s), left x (1 - s))")
-        in_range("payload_mass", self.payload_mass, 0.0, 20.0, "kg")
-        pp = self.payload_pos
-        if isinstance(pp, (str, bytes)) or not hasattr(pp, "__len__") or len(pp) != 3:
-            raise ValueError(f"payload_pos must be 3 coordinates in m, got {pp!r}")
-        for c in pp:
-            in_range("payload_pos", c, -0.5, 0.5, "m (each coordinate, chassis frame)")
-        object.__setattr__(self, "payload_pos", tuple(float(v) for v in pp))
+        pos = check_payload(self.payload_mass, (0.0, 0.0, 0.0) if self.payload_pos is None else self.payload_pos)
+        if self.payload_pos is not None:
+            object.__setattr__(self, "payload_pos", pos)
         in_range("delay_s", self.delay_s, 0.0, 1.0, "s (a multiple of the timestep, <= T)")
         in_range("battery_start_v", self.battery_start_v, 6.0, 14.0, "V")
         in_range("battery_end_v", self.battery_end_v, 6.0, 14.0, "V")
@@ -150,7 +147,7 @@ class Faults:
     # -- serialisation ------------------------------------------------------------------------
     def as_dict(self) -> dict:
         d = asdict(self)
-        d["payload_pos"] = list(self.payload_pos)
+        d["payload_pos"] = None if self.payload_pos is None else list(self.payload_pos)
         d["slip_patch"] = None if self.slip_patch is None else list(self.slip_patch)
         return d
 
@@ -192,6 +189,7 @@ class Faults:
             if params.payload_mass > 0:
                 raise ValueError("payload_mass is given both in ModelParams and in Faults: use one")
             kw["payload_mass"] = self.payload_mass
+        if self.payload_pos is not None:
             kw["payload_pos"] = self.payload_pos
         return replace(params, **kw) if kw else params
 

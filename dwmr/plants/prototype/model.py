@@ -8,7 +8,6 @@ scene with dm_control.mjcf and edits the loaded element tree, `compile_model` tu
 """
 from __future__ import annotations
 
-import math
 import numbers
 from dataclasses import asdict, dataclass, field
 
@@ -18,7 +17,7 @@ from dm_control import mjcf
 from dwmr.plants.prototype.friction import FRICTION_SOLIMP, MUJOCO_DEFAULT_SOLIMP
 from dwmr.plants.prototype.motor import MotorParams, scaled_friction
 from dwmr.model.geometry import NOMINAL, ROBOT_XML
-from dwmr.validation import non_negative_value, positive_value
+from dwmr.validation import in_range, positive_value
 
 MODELS_DIR = ROBOT_XML.parent
 SCENE_XML = MODELS_DIR / "scene.xml"
@@ -27,6 +26,22 @@ SCENE_XML = MODELS_DIR / "scene.xml"
 NOMINAL_WHEEL_RADIUS = NOMINAL.wheel_radius
 NOMINAL_WHEEL_SEPARATION = NOMINAL.wheel_separation
 CASTOR_RADIUS = NOMINAL.castor_radius
+
+
+def check_payload(mass: float, pos) -> tuple[float, float, float]:
+    """The payload knobs' one check (ModelParams' and a payload fault's): mass in [0, 20] kg, its
+    centre 3 coordinates in the chassis frame, each in [-0.5, 0.5] m. Returns pos as floats."""
+    in_range("payload_mass", mass, 0.0, 20.0, "kg")
+    if isinstance(pos, (str, bytes)) or not hasattr(pos, "__len__") or len(pos) != 3:
+        raise ValueError(f"payload_pos must be 3 finite coordinates in m, got {pos!r}")
+    for c in pos:
+        in_range("payload_pos", c, -0.5, 0.5, "m (each coordinate, chassis frame)")
+    return tuple(float(c) for c in pos)
+
+
+def check_floor_friction(mu: float) -> None:
+    """The floor friction knob's one check (ModelParams' and a fault's): (0, 2]."""
+    in_range("floor_friction", mu, 0.0, 2.0, "(coefficient)", lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -40,8 +55,9 @@ class ModelParams:
         above the floor and the chassis frame at their mean, so the chassis stays level.
     chassis_mass: the aluminium shell (the rest: battery 2.3, motors 2 x 0.35, electronics 0.5,
         wheels 2 x 0.25, castors 2 x 0.1 kg).
-    payload_mass, payload_pos: an extra 0.1 m box fixed to the chassis (body frame, m).
-    floor_friction: sliding friction coefficient of the wheel/floor contacts.
+    payload_mass, payload_pos: an extra 0.1 m box fixed to the chassis (body frame, m);
+        `check_payload`'s ranges. A run's faults may set them instead (Faults: a change of these).
+    floor_friction: sliding friction coefficient of the wheel/floor contacts, (0, 2].
     motor: the simulated motors (constants and gearbox friction: Coulomb, breakaway, Stribeck
         speed, viscous); each wheel's friction follows its own speed.
     friction_scale_right, friction_scale_left: each gearbox's friction (Coulomb, breakaway and
@@ -76,10 +92,8 @@ class ModelParams:
         if not self.wheel_separation <= 2.0:
             raise ValueError(f"wheel_separation must be in (0, 2] m, got {self.wheel_separation}")
         positive_value("chassis_mass", self.chassis_mass, "kg")
-        non_negative_value("payload_mass", self.payload_mass, "kg")
-        if len(self.payload_pos) != 3 or not all(math.isfinite(c) for c in self.payload_pos):
-            raise ValueError(f"payload_pos must be 3 finite coordinates in m, got {self.payload_pos}")
-        positive_value("floor_friction", self.floor_friction, "(coefficient)")
+        object.__setattr__(self, "payload_pos", check_payload(self.payload_mass, self.payload_pos))
+        check_floor_friction(self.floor_friction)
         if not isinstance(self.motor, MotorParams):
             raise ValueError(f"motor must be a MotorParams, got {type(self.motor).__name__}")
         for name in ("friction_scale_right", "friction_scale_left"):
