@@ -139,6 +139,38 @@ def test_default_blueprint_has_the_paper_layout(rrd):
         assert any(n.startswith(fig) for n in names), fig
 
 
+def test_the_viewer_opens_the_recording_in_its_layout(rrd):
+    """The recording activates its blueprint (a default one alone is not applied by the viewer
+    when it comes after the data, as an in-memory recording sends it; seen in the web viewer)."""
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    rerun = Path(sys.executable).parent / "rerun"
+    rerun = str(rerun) if rerun.exists() else shutil.which("rerun")
+    if rerun is None:
+        pytest.skip("no rerun executable beside this Python or on PATH")
+    printed = subprocess.run([rerun, "rrd", "print", str(rrd)], capture_output=True, text=True, check=True).stdout
+    blueprint = rr.chunk.RrdReader(rrd).blueprints()[0].recording_id
+    commands = [line for line in printed.splitlines() if line.startswith("BlueprintActivationCommand")]
+    assert len(commands) == 1 and blueprint in commands[0] and "make_active: true" in commands[0], commands
+
+
+def test_the_3d_view_rides_with_the_robot(rrd):
+    """The 3D view's origin is the robot's own frame, so its camera follows the robot to the end of
+    any path (an eye in world coordinates left it a speck at the end of the paper's 71 s)."""
+    reader = rr.chunk.RrdReader(rrd)
+    views = {}
+    for chunk in reader.stream(store=reader.blueprints()[0]).filter(
+            components=["ViewBlueprint:display_name", "ViewBlueprint:space_origin"]):
+        batch = chunk.to_record_batch()
+        for name, origin in zip(batch.column("ViewBlueprint:display_name").to_pylist(),
+                                batch.column("ViewBlueprint:space_origin").to_pylist()):
+            views[name[0]] = origin[0]
+    assert views["Robot in 3D (true motion)"] == "/floor/robot"
+
+
 def test_slip_patch_is_drawn_on_the_floor_plan(tmp_path, synthetic_log):
     synthetic_log.config["plant"]["faults"] = {"slip_patch": [1.0, 0.5, 0.25, 0.2, 0.1]}
     path = tmp_path / "patch.rrd"

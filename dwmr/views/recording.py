@@ -270,18 +270,13 @@ def _floor_view_eye(log: RunLog) -> rrb.archetypes.EyeControls3D:
 
 
 def _robot_view_eye(log: RunLog) -> rrb.archetypes.EyeControls3D:
-    """An eye behind and above the robot's start, following the robot."""
-    s = log.signals
-    x0 = float(s["x1_true"][0]) if "x1_true" in s and log.samples else 0.0
-    y0 = float(s["x2_true"][0]) if "x2_true" in s and log.samples else 0.0
-    th0 = float(s["theta0_true"][0]) if "theta0_true" in s and log.samples else 0.0
-    back = np.array([np.cos(th0), np.sin(th0)])
+    """An eye behind, left of and above the robot, in the robot's own frame (the view's origin):
+    it follows the robot wherever it drives, and turns with it."""
     return rrb.archetypes.EyeControls3D(
         kind=rrb.Eye3DKind.Orbital,
-        position=[x0 - 1.6 * back[0] + 0.8 * back[1], y0 - 1.6 * back[1] - 0.8 * back[0], 1.0],
-        look_target=[x0, y0, 0.1],
+        position=[-1.6, 0.8, 1.0],
+        look_target=[0.0, 0.0, 0.1],
         eye_up=[0.0, 0.0, 1.0],
-        tracking_entity="/floor/robot",
     )
 
 
@@ -325,7 +320,7 @@ def build_blueprint(log: RunLog, video: bool = False) -> rrb.Blueprint:
     )
     scene = rrb.Spatial3DView(
         name="Robot in 3D (true motion)",
-        origin="/floor",
+        origin="/floor/robot",  # the robot's frame: the camera rides with it (the floor moves past)
         contents=["+ /floor/**", *(f"- /floor/{e}" for e in FLOOR_PLAN_ONLY)],
         eye_controls=_robot_view_eye(log),
     )
@@ -708,7 +703,7 @@ def write_rrd(path: Path, log: RunLog, metrics: dict | None = None, video: Path 
     # with one OSError. It is the recording `rec.save` writes, footer included.
     stream = rec.binary_stream()
     with rec:
-        rec.send_blueprint(build_blueprint(log, video=video is not None), make_active=False, make_default=True)
+        rec.send_blueprint(build_blueprint(log, video=video is not None), make_active=True, make_default=True)
         recorder = Recorder(rec)
         recorder.send(log, final=True)
         recorder.finish(log, metrics)
