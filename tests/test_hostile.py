@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dwmr import cli
 from dwmr.model.bounds import FLOOR_M, MAX_LENGTH_M, MAX_SAMPLES
 from dwmr.runs.config import read_grid
 from dwmr.runs.registry import make_reference
+from clitools import run_cli
 
 FAST = ["--plant", "kinematic", "--ensemble", "1", "--no-rrd", "--no-figures"]
 
@@ -72,15 +72,6 @@ def cwd(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "laws.py").write_text(CONTROLLERS)
     return tmp_path
-
-
-def run_cli(capsys, *args) -> tuple[int, str, str]:
-    try:
-        code = cli.main(list(args))
-    except SystemExit as exc:  # argparse's errors
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def rows(folder: Path) -> list[dict]:

@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from dwmr import cli
 from dwmr.runs.spec import RunSpec, execute, simulate
+from clitools import run_cli
 
 CSV = "x,y,v\n0,0,0.3\n1,0.4,0.3\n2,0,0.2\n3,-0.4,0.3\n4,0,0.3\n"
 TOML = """# a closed loop, twice round
@@ -25,15 +25,6 @@ def write(tmp_path, name: str, text: str) -> str:
     path = tmp_path / name
     path.write_text(text)
     return str(path)
-
-
-def run_cli(capsys, *args) -> tuple[int, str, str]:
-    try:
-        code = cli.main(list(args))
-    except SystemExit as exc:  # argparse's errors
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.mark.parametrize("plant", ["kinematic", "mujoco"])
