@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from dwmr.logs.evaluation import SETTLE_M, TRANSIENT_S, model_step_error, path_deviation, performance, transient
+from dwmr.logs.evaluation import SETTLE_M, TRANSIENT_S, model_step_error, path_deviation, performance, \
+    position_error, transient
 from dwmr.model.kinematics import step_euler, step_exact
 from dwmr.logs.runlog import RunLog
 from dwmr.runs.spec import RunSpec, simulate
@@ -17,6 +18,7 @@ def two_sample_log(true_theta0, u1, u2, T=1.0):
         "x1_true": np.array([0.0, 1.0]), "x2_true": np.zeros(2), "theta0_true": np.array([true_theta0, 0.0]),
         "u1": np.array([u1, 0.0]), "u2": np.array([u2, 0.0]),
     }
+    sig.update(x1=sig["x1_true"], x2=sig["x2_true"], theta0=sig["theta0_true"])  # exact odometry
     return RunLog(config={}, signals=sig, T=T)
 
 
@@ -172,3 +174,33 @@ def test_the_largest_error_after_the_transient_starts_at_transient_s():
     pos[n - 1], pos[n], pos[n + 2] = 5 * BAND, 0.5 * BAND, 0.25 * BAND  # just before 10 s, at 10 s, after
     assert transient(pos, T)["max_position_error_after_transient"] == 0.5 * BAND
     assert transient(pos[:n], T)["max_position_error_after_transient"] is None
+
+
+def test_the_true_error_splits_into_odometrys_and_the_one_the_controller_sees():
+    """Odometry offset from the true position by a constant (3, 4) mm and the reference by a known
+    lateral error: odometry's error is that offset's length, the error the controller sees the
+    lateral one, each as the geometry gives it, and together they bound the true error."""
+    n = 5
+    x = np.linspace(0.0, 1.0, n)
+    lateral = np.array([0.0, 0.01, -0.02, 0.005, 0.0])
+    sig = {"k": np.arange(n), "t": np.arange(n) * 0.5, "x1_d": x, "x2_d": np.zeros(n), "theta0_d": np.zeros(n),
+           "x1_true": x + 0.003, "x2_true": lateral + 0.004, "theta0_true": np.zeros(n),
+           "x1": x, "x2": lateral, "theta0": np.zeros(n), "u1": np.full(n, 0.5), "u2": np.zeros(n)}
+    log = RunLog(config={}, signals=sig, T=0.5)
+    np.testing.assert_allclose(position_error(log, "odometry", "true"), 0.005, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(position_error(log, "odometry"), np.abs(lateral), rtol=0, atol=1e-15)
+    assert np.all(position_error(log) <= position_error(log, "odometry", "true") + position_error(log, "odometry"))
+
+
+@pytest.mark.parametrize("plant", ["kinematic", "mujoco"])
+def test_on_a_run_the_split_bounds_the_true_error(plant):
+    """On the kinematic plant odometry is the true pose (its error is zero, the controller sees the
+    true error); on MuJoCo the encoders' odometry drifts, and the two parts bound the true error."""
+    log = simulate(RunSpec(path="circle", plant=plant, T=0.5, init_error=(0.02, -0.01, 0.05)))
+    m = performance(log)
+    if plant == "kinematic":
+        assert m["max_odometry_error"] == 0.0
+        assert m["max_tracking_error_odometry"] == m["max_position_error_true"]
+    else:
+        assert m["max_odometry_error"] > 0.0
+        assert m["max_position_error_true"] <= m["max_odometry_error"] + m["max_tracking_error_odometry"]

@@ -19,9 +19,13 @@ SUBSAMPLES = 20  # points per sample on the kinematic robot's own inter-sample a
 WINDOW_S = 1.0  # the nearest path point is looked for within this time of the robot's own
 
 
-def position_error(log: RunLog) -> np.ndarray:
+def position_error(log: RunLog, pose: str = "true", against: str = "reference") -> np.ndarray:
+    """The distance at each sample between the true or odometry (`"odometry"`: the controller's
+    x1, x2) position and the reference's (or, `against="true"`, the true position)."""
     s = log.signals
-    return np.hypot(s["x1_true"] - s["x1_d"], s["x2_true"] - s["x2_d"])
+    columns = {"true": ("x1_true", "x2_true"), "odometry": ("x1", "x2"), "reference": ("x1_d", "x2_d")}
+    (ax, ay), (bx, by) = columns[pose], columns[against]
+    return np.hypot(s[ax] - s[bx], s[ay] - s[by])
 
 
 def _arcs(poses: np.ndarray, inputs: np.ndarray, T: float, m: int) -> np.ndarray:
@@ -180,7 +184,10 @@ def performance(log: RunLog, l: float | None = None) -> dict:
     half axle of the robot the run simulated unless given (dwmr.model.geometry.of_run); sat_time_s =
     T sum(sat) (MuJoCo only); iae = T sum(|position error|) [m s]; max_model_step_error
     (`model_step_error`). From an initial error:
-    settling_time_s = the first sample time from which the true position error stays within
+    max_odometry_error = the largest distance between the true and the odometry position (what the
+    controller believes), max_tracking_error_odometry = the largest distance between the odometry
+    position and the reference (the error the controller controls). settling_time_s = the first
+    sample time from which the true position error stays within
     SETTLE_M (None if the last sample is outside), max_position_error_after_transient = the
     largest error from TRANSIENT_S on (None for a shorter run), final_position_error_true = the
     error at the last sample.
@@ -201,6 +208,10 @@ def performance(log: RunLog, l: float | None = None) -> dict:
         "sat_time_s": float(T * np.sum(s["sat"])) if "sat" in s else 0.0,
         "max_model_step_error": model_step_error(log),
         **transient(pos, T),
+        # the true error splits into odometry's own error and the error the controller sees (and
+        # controls); by the triangle inequality the first two bound the third at every sample
+        "max_odometry_error": float(position_error(log, "odometry", "true").max()),
+        "max_tracking_error_odometry": float(position_error(log, "odometry").max()),
     }
 
 

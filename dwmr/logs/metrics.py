@@ -16,7 +16,8 @@ ERRORS = ("e1", "e2", "e3")
 # the figures of a run that a results table carries (dwmr.runs.sweep.flat_row) and an ensemble spreads
 FIGURES = ("max_position_error_true", "rms_position_error_true", "max_heading_error_true", "max_path_deviation",
            "iae", "effort", "sat_time_s", "max_model_step_error", "switches", "settling_time_s",
-           "max_position_error_after_transient", "final_position_error_true")
+           "max_position_error_after_transient", "final_position_error_true", "max_odometry_error",
+           "max_tracking_error_odometry")
 
 
 def compute_metrics(log: RunLog) -> dict:
