@@ -214,7 +214,7 @@ def _main(argv: list[str] | None) -> int:
         print(report())
         return 0
     try:
-        from dwmr.views.figures import parse_formats, parse_style
+        from dwmr.views.figure_options import parse_formats, parse_style
 
         formats = parse_formats(args.figure_format)
         parse_style(args.figure_style)

@@ -88,6 +88,30 @@ def test_bad_input_is_one_line_and_exit_status_2(args, names):
     assert "Traceback" not in res.stderr
 
 
+HEAVY = ("mujoco", "dm_control", "scipy", "matplotlib", "rerun")
+KINEMATIC = ("run", "paper", "--plant", "kinematic", "--ensemble", "1", "--no-rrd")
+
+
+@pytest.mark.parametrize("args, heavy", [
+    (("--help",), []),
+    (("run", "--help"), []),  # it lists every part's options, from dwmr.runs.part_options
+    ((*KINEMATIC, "--no-figures"), []),
+    (pytest.param((*KINEMATIC, "--no-figures", "--controller", "mpc"), ["scipy"], marks=pytest.mark.slow)),
+    (pytest.param((*KINEMATIC,), ["matplotlib"], marks=pytest.mark.slow)),
+    (pytest.param(("run", "paper", "--ensemble", "1", "--no-rrd", "--no-figures"), ["mujoco", "dm_control"],
+                  marks=pytest.mark.slow)),
+])
+def test_a_command_imports_only_what_it_uses(tmp_path, args, heavy):
+    """A run imports MuJoCo, SciPy, matplotlib or Rerun only for the part, figure or recording
+    that needs it; the help lists the parts without importing them."""
+    out = ("--out", str(tmp_path / "run")) if "run" in args and "--help" not in args else ()
+    code = ("import sys\nfrom dwmr.cli import main\ntry:\n    status = main(sys.argv[1:])\n"
+            "except SystemExit as stop:\n    status = stop.code\n"
+            f"print(status, [m for m in {HEAVY!r} if m in sys.modules])\n")
+    res = subprocess.run([sys.executable, "-c", code, *args, *out], capture_output=True, text=True, cwd=tmp_path)
+    assert res.stdout.endswith(f"\n0 {heavy}\n"), res.stdout[-2000:] + res.stderr
+
+
 def test_unknown_path_is_one_line_and_exit_status_2():
     res = dwmr("run", "square")
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1

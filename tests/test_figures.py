@@ -298,11 +298,12 @@ def test_the_paper_style_drops_the_titles_and_fits_a_column(tmp_path, synthetic_
     """--figure-style paper: no title naming the run (a caption does that), every figure 3.5 in
     wide; the full style keeps the title and its 8 in width."""
     from dwmr.views import figures
+    from dwmr.views.figure_options import STYLES
 
     for name, draw, applies in figures.FIGURES:
         if not applies(synthetic_log):
             continue
-        full, paper = draw(synthetic_log, figures.STYLES["full"]), draw(synthetic_log, figures.STYLES["paper"])
+        full, paper = draw(synthetic_log, STYLES["full"]), draw(synthetic_log, STYLES["paper"])
         assert full.get_suptitle() and not paper.get_suptitle(), name
         assert paper.get_size_inches()[0] == pytest.approx(3.5, abs=1e-9, rel=0), name
         assert full.get_size_inches()[0] >= 7.0, name

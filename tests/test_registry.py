@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -29,6 +30,21 @@ def test_listing_the_registries_does_not_import_mujoco():
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "False"
+
+
+def test_the_option_table_is_the_factories_signatures():
+    """--help lists the built-ins' options from dwmr/runs/part_options.py without importing them:
+    the file is what the factories' signatures make, every built-in in it (a new or changed part
+    fails here until `python tools/part_options.py` rewrites the file)."""
+    from dwmr.runs import part_options
+    from dwmr.runs.registry import option_table, option_table_source
+
+    assert Path(part_options.__file__).read_text() == option_table_source()
+    table = option_table()
+    assert part_options.OPTIONS == table
+    assert table["dwmr.controllers.lqr:LQRSteering"] == tuple(CONTROLLERS.options("lqr"))
+    built_ins = [e.target for r in (CONTROLLERS, PLANTS, PATHS) for e in r._entries.values()]
+    assert set(table) == set(built_ins)
 
 
 def test_a_factory_from_a_module_or_a_file(tmp_path):

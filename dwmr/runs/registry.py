@@ -7,9 +7,11 @@ listings) and the sweeps. An entry is a factory called as `factory(T, **options)
     PLANTS       factory(T, **plant_options)      -> Plant        (dwmr.plants.base)
     PATHS        factory(T, **path_options)       -> Reference    (dwmr.model.references)
 
-Built-in entries are named by "module:attribute" strings and imported on first use, so that
-listing them (or running the kinematic plant) never imports MuJoCo. Besides a registered name,
-every registry accepts a factory of your own:
+Built-in entries are named by "module:attribute" strings and imported on first use, so that a
+run imports only the parts it builds (the kinematic plant never imports MuJoCo). Listing them
+(`dwmr run --help`) imports none: their options are read from a table generated from their
+signatures (dwmr.runs.part_options; `python tools/part_options.py` rewrites it, a test checks it).
+Besides a registered name, every registry accepts a factory of your own:
 
     my_law.py:MyLaw        a Python file (relative to the current folder, or absolute)
     mypkg.laws:MyLaw       an importable module
@@ -25,6 +27,7 @@ import importlib.util
 import inspect
 import re
 import sys
+import textwrap
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +35,7 @@ from typing import Any
 
 from dwmr.model.paths.files import is_path_file
 from dwmr.model.references import Reference
+from dwmr.runs.part_options import OPTIONS
 
 
 @dataclass(frozen=True)
@@ -113,10 +117,13 @@ class Registry:
         """One line per entry, "name (options): summary", for --help."""
         lines = []
         for name, entry in self._entries.items():
-            try:
-                accepted = self.options(name)
-            except ImportError:  # an optional part whose dependency is missing still gets listed
-                accepted = {}
+            if isinstance(entry.target, str) and entry.target in OPTIONS:  # a built-in: not imported
+                accepted = OPTIONS[entry.target]
+            else:
+                try:
+                    accepted = self.options(name)
+                except ImportError:  # an optional part whose dependency is missing still gets listed
+                    accepted = {}
             opts = "any options" if accepted is None else ", ".join(accepted) or "no options"
             lines.append(f"{name} ({opts}): {entry.summary}")
         return "; ".join(lines)
@@ -247,6 +254,30 @@ PATHS.add("lane_change", "dwmr.model.paths.tracks:lane_change",
           "a 1 m shift to the left over 4 m between 2 m straights, curvature-continuous")
 PATHS.add("line", "dwmr.model.paths.tracks:line", "a straight line from rest to rest (odometry calibration's scale run)")
 PATHS.add("s_curve", "dwmr.model.paths.tracks:s_curve", "smooth 90 deg turns left then right between 1 m straights")
+
+
+def option_table() -> dict[str, tuple[str, ...] | None]:
+    """The options of every built-in part ("module:attribute" of the factory -> its option names,
+    None when it takes any), read from the factories' signatures: this imports every part."""
+    table = {}
+    for registry in (CONTROLLERS, PLANTS, PATHS):
+        for entry in registry._entries.values():
+            if isinstance(entry.target, str):
+                accepted = accepted_options(load(entry.target))
+                table[entry.target] = None if accepted is None else tuple(accepted)
+    return table
+
+
+def option_table_source() -> str:
+    """dwmr/runs/part_options.py as option_table() makes it."""
+    rows = "".join(f"    {target!r}:\n" + textwrap.fill(f"{options!r},", 116, initial_indent=" " * 8,
+                                                        subsequent_indent=" " * 9) + "\n"
+                   for target, options in option_table().items())
+    return ('"""The options of the built-in parts, by factory, for `dwmr run --help` to list without\n'
+            "importing the parts (MuJoCo, SciPy). Generated from the factories' signatures by\n"
+            "`python tools/part_options.py` (dwmr.runs.registry.option_table); tests/test_registry.py checks\n"
+            'it against them: do not edit."""\n'
+            f"OPTIONS = {{\n{rows}}}\n")
 
 
 def make_reference(name: str, T: float, **options) -> Reference:

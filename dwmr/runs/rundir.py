@@ -219,8 +219,8 @@ def write_run_dir(out: Path | Claim, log: RunLog, rrd: bool = True, figures: boo
                   video=None, ensemble: list[dict] | None = None, figure_style: str = "full") -> dict:
     """Write the whole run directory and put it at `out` (a path, checked by check_out, or a
     claim taken before the run); returns the metrics. `figures`: False, True (PNG) or the
-    formats to write them in (dwmr.views.figures.FORMATS), in `figure_style` (its STYLES). `video`: None, or the
-    dwmr.views.video.VideoOptions of run.mp4 (then also in run.rrd). `ensemble`: the metrics of the
+    formats to write them in (dwmr.views.figure_options.FORMATS), in `figure_style` (its STYLES). `video`: None,
+    or the dwmr.views.video.VideoOptions of run.mp4 (then also in run.rrd). `ensemble`: the metrics of the
     other members of this run's round-off ensemble (dwmr.runs.ensemble): ensemble.csv and the
     metrics' `ensemble`."""
     if not isinstance(out, Claim):

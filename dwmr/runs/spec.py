@@ -222,7 +222,7 @@ def execute(spec: RunSpec, out: Path | None = None, rrd: bool = True,
     """Run `spec` and write its run directory at `out` (default: a new folder under runs/, see
     rundir.default_out); returns the metrics as written, their `run_dir` the folder written.
     `figures`: False, True (PNG) or the formats; `figure_style`: `full` or `paper`
-    (dwmr.views.figures.STYLES).
+    (dwmr.views.figure_options.STYLES).
     `video`: None, or the dwmr.views.video.VideoOptions of a run.mp4 (MuJoCo plant only).
 
     `spawn` (start a native viewer) or `connect` (a viewer's or gRPC server's URL or port):

@@ -54,7 +54,7 @@ def ensemble(parser: argparse.ArgumentParser, default: int = DEFAULT_MEMBERS, he
 
 def figure_format(parser: argparse.ArgumentParser) -> None:
     """--figure-format png,pdf,svg: the formats of a study's figures (a tuple of them)."""
-    from dwmr.views.figures import figure_formats  # matplotlib is imported only by a study that draws
+    from dwmr.views.figure_options import figure_formats
 
     parser.add_argument("--figure-format", type=figure_formats, default=("png",), metavar="FORMATS",
                         help="the figures' formats, comma-separated from png, pdf, svg (default: png)")

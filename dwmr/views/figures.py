@@ -13,11 +13,12 @@
     fig9_errors           e1, e2 (mm), e3 (mrad) from odometry, and the true errors dashed (Fig. 9)
     controller            one panel per numeric column the controller declares (dwmr.controllers.base)
 
-each as .png, .pdf or .svg (FORMATS). Every title names the run (path, plant, controller, T, eps,
-faults, initial error); legends sit outside the data. Each figure is a function of the RunLog that
-returns a Matplotlib Figure (Agg, the object API: no pyplot, no display, no global state), saved
-and dropped by `write_figures`, so many runs in one process do not accumulate memory. The studies'
-figures (dwmr/studies/) share DESIGN_STYLES and readable_log_axis.
+each as .png, .pdf or .svg (FORMATS, dwmr.views.figure_options). Every title names the run (path,
+plant, controller, T, eps, faults, initial error); legends sit outside the data. Each figure is a
+function of the RunLog that returns a Matplotlib Figure (Agg, the object API: no pyplot, no
+display, no global state), saved and dropped by `write_figures`, so many runs in one process do
+not accumulate memory. The studies' figures (dwmr/studies/) share DESIGN_STYLES and
+readable_log_axis.
 """
 from __future__ import annotations
 
@@ -33,58 +34,10 @@ from matplotlib.patches import Rectangle
 
 from dwmr.model import geometry as geo
 from dwmr.views import drawing
+from dwmr.views.figure_options import FULL, Style, parse_formats, parse_style
 from dwmr.logs.runlog import RunLog
 
 DPI = 120
-FORMATS = ("png", "pdf", "svg")  # --figure-format: raster for a notebook, vector for a paper
-
-
-class Style(NamedTuple):
-    """How the figures are dressed (--figure-style): `full` names the run in a title above every
-    figure (path, plant, controller, T, eps, faults, initial error), for a notebook; `paper` has
-    no title (a paper's caption says what the figure shows) and is sized for a journal column,
-    its type at 7 pt."""
-
-    name: str
-    width: float | None  # inches: each figure scaled to this width (None: as designed, 7-8 in)
-    titles: bool
-    rc: dict
-
-
-STYLES = {
-    "full": Style("full", None, True, {}),
-    "paper": Style("paper", 3.5, False, {"font.size": 7, "axes.labelsize": 7, "axes.titlesize": 7,
-                                         "legend.fontsize": 6, "xtick.labelsize": 6, "ytick.labelsize": 6,
-                                         "lines.linewidth": 0.9, "axes.linewidth": 0.6}),
-}
-FULL = STYLES["full"]
-
-
-def parse_style(text: str) -> Style:
-    """--figure-style: `full` or `paper`; a one-line ValueError otherwise."""
-    if text not in STYLES:
-        raise ValueError(f"--figure-style takes one of {', '.join(STYLES)}, got {text!r}")
-    return STYLES[text]
-
-
-def parse_formats(text: str) -> tuple[str, ...]:
-    """`png,pdf,svg` as a tuple of formats in the order given; a one-line ValueError otherwise."""
-    parts = [p.strip().lower() for p in str(text).split(",")]
-    bad = [p for p in parts if p not in FORMATS]
-    if not parts or bad:
-        raise ValueError(f"--figure-format takes a comma-separated list of {', '.join(FORMATS)}, got {text!r}")
-    return tuple(dict.fromkeys(parts))
-
-
-def figure_formats(text: str) -> tuple[str, ...]:
-    """argparse type of a study's --figure-format: parse_formats, its error argparse's."""
-    import argparse
-
-    try:
-        return parse_formats(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"a comma-separated list of {', '.join(FORMATS)}, got {text!r}") from None
-
 
 LAW_LEVELS = {"w": 1, "w_tilde": 0}  # Fig. 6 draws w above w~
 
@@ -682,8 +635,8 @@ FIGURES = (
 def write_figures(run_dir: Path, log: RunLog, formats: tuple[str, ...] | str = ("png",),
                   style: Style | str = FULL) -> list[Path]:
     """Write the run's figures into run_dir, each in every format of `formats` (a subset of
-    FORMATS, or a `png,pdf` string) and in `style` (STYLES); return the paths of the first
-    format's files in figure order."""
+    FORMATS, or a `png,pdf` string) and in `style` (STYLES; both dwmr.views.figure_options); return the
+    paths of the first format's files in figure order."""
     import matplotlib
 
     formats = parse_formats(formats) if isinstance(formats, str) else parse_formats(",".join(formats))
