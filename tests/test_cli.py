@@ -96,6 +96,7 @@ KINEMATIC = ("run", "paper", "--plant", "kinematic", "--ensemble", "1", "--no-rr
     (("--help",), []),
     (("run", "--help"), []),  # it lists every part's options, from dwmr.runs.part_options
     ((*KINEMATIC, "--no-figures"), []),
+    ((*KINEMATIC, "--no-figures", "--controller", "lqr"), []),  # its Riccati equation in closed form
     (pytest.param((*KINEMATIC, "--no-figures", "--controller", "mpc"), ["scipy"], marks=pytest.mark.slow)),
     (pytest.param((*KINEMATIC,), ["matplotlib"], marks=pytest.mark.slow)),
     (pytest.param(("run", "paper", "--ensemble", "1", "--no-rrd", "--no-figures"), ["mujoco", "dm_control"],

@@ -228,8 +228,32 @@ def test_lqr_gain_equals_the_converged_riccati_recursion(v, T):
     P = riccati_by_iteration(A, B, Q, R)
     K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
     np.testing.assert_allclose(ctl.gain(v), K.ravel(), rtol=1e-9)
-    np.testing.assert_allclose(lqr_gain(v, T, Q, R), K, rtol=1e-9)
+    np.testing.assert_allclose(lqr_gain(v, T, ctl.q_e, ctl.q_th, ctl.r), K.ravel(), rtol=1e-9)
     assert np.abs(np.linalg.eigvals(A - B @ K)).max() < 1  # stabilising
+
+
+@pytest.mark.parametrize("v", [0.05, 0.2, 0.5, 2.0])
+@pytest.mark.parametrize("T", [0.001, 0.01, 0.1, 0.5, 2.0])
+@pytest.mark.parametrize("lam", [None, 0.2, 1.0, 5.0, 30.0])
+def test_lqr_closed_form_gain_equals_the_schur_solution_of_the_riccati_equation(v, T, lam):
+    """lqr_gain's closed form against scipy's DARE solver (a Schur method) with the defaults'
+    weights and the matched ones over two decades of bandwidth, poles from |p| = 0.03 to 0.99996.
+    Both are backward stable; the gain's sensitivity to the data grows like 1 / (1 - |p|), p the
+    slowest closed-loop pole (the Riccati equation's fixed point is reached at that rate): they
+    may differ by a few eps / (1 - |p|) (measured at most 17), here allowed 1000."""
+    from scipy.linalg import solve_discrete_are
+
+    from dwmr.controllers import lqr
+
+    opts = {"q_e": lqr.Q_E, "q_th": lqr.Q_TH, "r": lqr.R_DELTA} if lam is None else lqr.matched_options(lam, T)
+    Q, R = np.diag([opts["q_e"], opts["q_th"]]), np.array([[opts["r"]]])
+    A, B = error_model(v, T)
+    P = solve_discrete_are(A, B, Q, R)
+    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A).ravel()
+    gain = np.array(lqr_gain(v, T, opts["q_e"], opts["q_th"], opts["r"]))
+    slowest = np.abs(np.linalg.eigvals(A - B @ K[None, :])).max()
+    assert slowest < 1
+    np.testing.assert_allclose(gain, K, rtol=1000 * np.finfo(float).eps / (1 - slowest), atol=0)
 
 
 def test_lqr_error_model_is_the_exact_discretisation_of_the_path_error():

@@ -14,13 +14,24 @@ integrator: its exact zero-order-hold discretisation at period T, with v held ov
 angle; the unicycle turns at the commanded rate, and two states are its exact linearisation.)
 
 Law. delta = -K x with K = (R + B' P B)^-1 B' P A, P the stabilising solution of the discrete
-algebraic Riccati equation P = A' P A - A' P B (R + B' P B)^-1 B' P A + Q, solved exactly
-(scipy.linalg.solve_discrete_are: a Schur method, not the peer's Riccati iteration capped at 150
-steps), at the speed v commanded for this sample (the followers' speed law,
-`dwmr.controllers._follower`). Below v_min the lateral error is nearly uncontrollable (at v = 0
-exactly, (A, B) is not stabilisable); the model is then taken at v_min (default 0.05 m/s, a
-quarter of the paper path's peak speed), where the gain is finite and the error barely moves.
-The gain depends only on (v, T, Q, R): solutions are cached per speed.
+algebraic Riccati equation P = A' P A - A' P B (R + B' P B)^-1 B' P A + Q, at the speed v
+commanded for this sample (the followers' speed law, `dwmr.controllers._follower`). Below v_min
+the lateral error is nearly uncontrollable (at v = 0 exactly, (A, B) is not stabilisable); the
+model is then taken at v_min (default 0.05 m/s, a quarter of the paper path's peak speed), where
+the gain is finite and the error barely moves.
+
+The gain is exact and in closed form (`lqr_gain`), not the peer's Riccati iteration capped at 150
+steps: the speed changes every sample, so a numerical solve per sample would cost a millisecond.
+Scaled by z = (e / (v T), e_th) and T delta, the model is one for every v and T, A = [[1, 1],
+[0, 1]], B = (1/2, 1), with weights diag(a, q_th), a = q_e (v T)^2, on the state and rho = r / T^2
+on the input. A single-input LQR's closed-loop poles p are the stable roots of its return-
+difference equation, rho |alpha(z)|^2 + psi(1/z)' Q psi(z) = c |alpha_c(z)|^2 with alpha(z) =
+(z - 1)^2 and psi(z) = adj(zI - A) B = ((z + 1) / 2, z - 1); in sigma = 2 - z - 1/z it is the
+quadratic rho sigma^2 + (q_th - a / 4) sigma + a = 0. Each root sigma gives mu = 1 - p, the root
+of mu^2 - sigma mu + sigma = 0 with |1 - mu| < 1, and the gain that places the two poles
+(Ackermann's formula) is K = (mu1 mu2, mu1 + mu2 - mu1 mu2 / 2), in 1 - p, free of the
+cancellation of 1 - p near p = 1 at small T. It equals scipy.linalg.solve_discrete_are's (a
+Schur method) to round-off (tests/test_trackers.py).
 
 Weights. The peer's are Q = I, R = 1 on a car of wheelbase 2.9 m (in m, rad, rad/s). Errors of
 this robot matter on a scale s = 0.288 / 2.9 times smaller; Bryson's rule (weights as inverse
@@ -30,10 +41,9 @@ squared acceptable sizes) scales the lateral weight by 1 / s^2: q_e = 101 1/m^2,
 """
 from __future__ import annotations
 
-from functools import lru_cache
+import cmath
 
 import numpy as np
-from scipy.linalg import solve_discrete_are
 
 from dwmr.validation import check_positive
 from dwmr.controllers._follower import K_S, PathFollower, along_track_gain
@@ -64,11 +74,21 @@ def error_model(v: float, T: float) -> tuple[np.ndarray, np.ndarray]:
     return np.array([[1.0, v * T], [0.0, 1.0]]), np.array([[0.5 * v * T * T], [T]])
 
 
-def lqr_gain(v: float, T: float, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """K (1 x 2) of the discrete LQR at speed v: delta = -K (e, e_th)."""
-    A, B = error_model(v, T)
-    P = solve_discrete_are(A, B, Q, R)
-    return np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+def lqr_gain(v: float, T: float, q_e: float, q_th: float, r: float) -> tuple[float, float]:
+    """(k_e, k_th) of the discrete LQR at speed v > 0, Q = diag(q_e, q_th), R = r: delta = -(k_e e +
+    k_th e_th), in closed form (the module's docstring)."""
+    a, rho = q_e * (v * T) ** 2, r / T**2
+    b = q_th - a / 4
+    root = cmath.sqrt(b * b - 4 * rho * a)
+    big = -(b + (root if b >= 0 else -root)) / 2  # the root of larger size, without cancellation
+    mu = []
+    for sigma in (big / rho, a / big):  # the product of the roots is a / rho
+        d = cmath.sqrt(sigma * sigma - 4 * sigma)
+        larger = (sigma + d) / 2 if abs(sigma + d) >= abs(sigma - d) else (sigma - d) / 2
+        smaller = sigma / larger  # the roots' product is sigma
+        mu.append(larger if abs(1 - larger) < abs(1 - smaller) else smaller)  # the stable pole
+    product = (mu[0] * mu[1]).real
+    return product / (v * T * T), ((mu[0] + mu[1]).real - product / 2) / T
 
 
 class LQRSteering(PathFollower):
@@ -87,8 +107,10 @@ class LQRSteering(PathFollower):
         self.q_th = check_positive("q_th", q_th, "1/rad^2")
         self.r = check_positive("r", r, "s^2/rad^2")
         self.v_min = check_positive("v_min", v_min, "m/s")
-        Q, R = np.diag([self.q_e, self.q_th]), np.array([[self.r]])
-        self.gain = lru_cache(maxsize=4096)(lambda v: tuple(lqr_gain(v, self.T, Q, R).ravel()))
+
+    def gain(self, v: float) -> tuple[float, float]:
+        """(k_e, k_th) at speed v (v >= v_min)."""
+        return lqr_gain(v, self.T, self.q_e, self.q_th, self.r)
 
     def gains(self) -> dict:
         return {"q_e": self.q_e, "q_th": self.q_th, "r": self.r, "v_min": self.v_min}
