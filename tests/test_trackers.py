@@ -23,7 +23,7 @@ import pytest
 
 from dwmr.controllers._path import PathTracker
 from dwmr.controllers.lqr import LQRSteering, error_model, lqr_gain
-from dwmr.controllers.mpc import LinearMPC, chord_factor, linearise
+from dwmr.controllers.mpc import LinearMPC, chord_factor, condense, linearise
 from dwmr.controllers.pure_pursuit import PurePursuit
 from dwmr.controllers.rear_wheel import RearWheelFeedback
 from dwmr.model.kinematics import step_exact, wheel_speeds
@@ -333,6 +333,66 @@ def test_mpc_linearisation_equals_finite_differences_of_the_exact_model():
         A_fd, B_fd = finite_difference_jacobians(pose, u, T)
         np.testing.assert_allclose(A[0], A_fd, rtol=0, atol=1e-8)
         np.testing.assert_allclose(B[0], B_fd, rtol=0, atol=1e-8)
+
+
+def condense_by_products(A, B):
+    """Phi and Gamma by the products themselves: phi = A_i phi, each row block A_i times the last."""
+    n = len(A)
+    Phi, Gamma = np.empty((3 * n, 3)), np.zeros((3 * n, 2 * n))
+    phi, row = np.eye(3), np.zeros((3, 2 * n))
+    for i in range(n):
+        phi, row = A[i] @ phi, A[i] @ row
+        row[:, 2 * i:2 * i + 2] += B[i]
+        Phi[3 * i:3 * i + 3], Gamma[3 * i:3 * i + 3] = phi, row
+    return Phi, Gamma
+
+
+@pytest.mark.parametrize("path,T", [("figure8", 0.5), ("paper", 0.1), ("circle", 0.02)])
+def test_mpc_condensing_by_sums_equals_the_products(path, T):
+    """condense's cumulative sums against the products, on every window of the run's linearisation
+    (made once at reset, equal to linearising the window). Each entry of either is a sum of at
+    most N + 1 terms, its round-off at most N eps times the sum of their sizes (sum |a_m| |B| + |B|)."""
+    ref = make_reference(path, T)
+    mpc = LinearMPC(T)
+    mpc.reset(ref, ref.poses[0])
+    n, eps = mpc.horizon, np.finfo(float).eps
+    for k in range(0, ref.last, max(1, ref.last // 25)):
+        A, B = mpc._A[k:k + n], mpc._B[k:k + n]
+        A_window, B_window = linearise(mpc._poses[k:k + n], mpc._inputs[k:k + n], T)
+        np.testing.assert_allclose(A, A_window, rtol=4 * eps, atol=0)
+        np.testing.assert_allclose(B, B_window, rtol=4 * eps, atol=0)
+        Phi, Gamma = condense(A, B)
+        Phi_p, Gamma_p = condense_by_products(A, B)
+        size = np.abs(A[:, :2, 2]).sum() * np.abs(B).max() + np.abs(B).max()
+        np.testing.assert_allclose(Gamma, Gamma_p, rtol=0, atol=2 * (n + 1) * eps * size)
+        np.testing.assert_allclose(Phi, Phi_p, rtol=0, atol=2 * (n + 1) * eps * (np.abs(A[:, :2, 2]).sum() + 1))
+
+
+def test_mpc_plans_as_with_the_products_to_round_off(monkeypatch):
+    """Every sample of a run whose wheel-speed bounds bind, planned again from the same pose with
+    the products' condensation: the same moves and active bounds, the cost the same. The QP's
+    data agree to about N eps (above), so its solution to N eps cond(H), allowed 100 times that."""
+    from dwmr.controllers import mpc as mpc_module
+
+    T = 0.1
+    ref = make_reference("circle", T)
+    limit = 0.8 * np.abs(wheel_speeds(ref.inputs, NOMINAL.wheel_radius, NOMINAL.half_axle)).max()
+    s = closed_loop(LinearMPC(T, wheel_speed_max=limit), ref, init_error=STUDY_ERROR).signals
+    assert np.asarray(s["qp_active"]).max() > 0
+    poses = np.column_stack([s["x1"], s["x2"], s["theta0"]])
+    planner = LinearMPC(T, wheel_speed_max=limit)
+    planner.reset(ref, ref.poses[0])
+    n, eps = planner.horizon, np.finfo(float).eps
+    sums = [planner.plan(k, poses[k]) for k in range(ref.last)]
+    monkeypatch.setattr(mpc_module, "condense", condense_by_products)
+    for k, (dU, active, cost) in enumerate(sums):
+        dU_p, active_p, cost_p = planner.plan(k, poses[k])
+        _, Gamma = condense_by_products(planner._A[k:k + n], planner._B[k:k + n])
+        H = Gamma.T @ (planner._qbar[:, None] * Gamma) + np.diag(planner._rbar)
+        tol = 100 * n * eps * np.linalg.cond(H)
+        assert active == active_p, k
+        np.testing.assert_allclose(dU, dU_p, rtol=0, atol=tol * np.abs(dU_p).max(), err_msg=f"sample {k}")
+        assert cost == pytest.approx(cost_p, rel=tol, abs=tol * eps), k
 
 
 def test_mpc_chord_factor_derivative_is_smooth_through_zero():

@@ -20,17 +20,19 @@ Problem at sample k, over a horizon of N samples (`horizon`):
     s.t. the linear model from dx_0 = the measured pose minus x_d[k],
          |omega_r|, |omega_l| <= wheel_speed_max at every step, omega = wheel_speeds(u_d + du).
 
-The states are eliminated (dX = Phi dx_0 + Gamma dU), leaving a QP in the 2N input deviations
-with a positive definite Hessian H = Gamma' Qbar Gamma + Rbar. Its unconstrained minimiser
--H^-1 g (Cholesky) is taken when it respects the limits. Otherwise the QP is solved in the wheel
-speeds, where the limits are bounds: min ||L' w - b||^2 subject to lb <= w <= ub with
-H_w = L L', solved exactly by scipy's bounded-variable least squares (Stark and Parker's BVLS,
-an active-set method; `scipy.optimize.lsq_linear(method="bvls")`). The first move u_d[k] + du_0
-is held; the problem is solved again at the next sample (receding horizon). At zero error dx_0 =
-0 gives du = 0: the reference's own inputs, so on the exact model the MPC tracks at round-off,
-as the paper's design does. Past the reference's end the horizon reads it at rest at its last
-pose. The terminal weight is Q (no terminal set): stability comes from the horizon's length, not
-a proof.
+The states are eliminated (dX = Phi dx_0 + Gamma dU), leaving a QP in the 2N input deviations with
+a positive definite Hessian H = Gamma' Qbar Gamma + Rbar. The linearisation depends on the
+reference only, so it is made once, along the whole reference, when the run starts; and every A_k
+is I + a_k e3' (the heading moves the position, nothing moves the heading), whose products add
+their a's: Phi and Gamma are cumulative sums of the a_k (`condense`), not products. The QP's
+unconstrained minimiser -H^-1 g (Cholesky) is taken when it respects the limits. Otherwise the QP
+is solved in the wheel speeds, where the limits are bounds: min ||L' w - b||^2 subject to lb <= w
+<= ub with H_w = L L', solved exactly by scipy's bounded-variable least squares (Stark and Parker's
+BVLS, an active-set method; `scipy.optimize.lsq_linear(method="bvls")`). The first move u_d[k] +
+du_0 is held; the problem is solved again at the next sample (receding horizon). At zero error dx_0
+= 0 gives du = 0: the reference's own inputs, so on the exact model the MPC tracks at round-off, as
+the paper's design does. Past the reference's end the horizon reads it at rest at its last pose.
+The terminal weight is Q (no terminal set): stability comes from the horizon's length, not a proof.
 
 Defaults, scaled to this robot by Bryson's rule (weights = inverse squared acceptable sizes):
 position 5 cm (Q = 400 1/m^2 on x1 and x2), heading 0.1 rad (100 1/rad^2), speed deviation
@@ -109,18 +111,26 @@ def linearise(poses: np.ndarray, inputs: np.ndarray, T: float) -> tuple[np.ndarr
 
 
 def condense(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Phi (3N, 3) and Gamma (3N, 2N) with dX = Phi dx_0 + Gamma dU, dX = (dx_1 .. dx_N)."""
+    """Phi (3N, 3) and Gamma (3N, 2N) with dX = Phi dx_0 + Gamma dU, dX = (dx_1 .. dx_N), for A of
+    `linearise`'s form, A_i = I + a_i e3' with a_i = (A_i[0, 2], A_i[1, 2], 0).
+
+    Since e3' a = 0, (I + a e3')(I + b e3') = I + (a + b) e3': Phi_i = A_i .. A_0 = I + S_i e3' with
+    S_i = a_0 + .. + a_i, and Gamma's block (i, j) = A_i .. A_(j+1) B_j = B_j + (S_i - S_j) (e3' B_j)
+    for i >= j, zero above the diagonal. (The difference of two sums carries their round-off,
+    eps |S|, as the products do: the same to round-off.)"""
     n = len(A)
-    Phi = np.empty((3 * n, 3))
-    Gamma = np.zeros((3 * n, 2 * n))
-    phi, row = np.eye(3), np.zeros((3, 2 * n))
-    for i in range(n):
-        phi = A[i] @ phi
-        row = A[i] @ row
-        row[:, 2 * i:2 * i + 2] += B[i]
-        Phi[3 * i:3 * i + 3] = phi
-        Gamma[3 * i:3 * i + 3] = row
-    return Phi, Gamma
+    a = A[:, :, 2].copy()
+    a[:, 2] = 0.0
+    S = np.cumsum(a, axis=0)
+    Phi = np.tile(np.eye(3), (n, 1))
+    Phi[:, 2] += S.ravel()
+    # laid out as Gamma is, (i, row, 2 j + column), every pass along a long axis and in place (a
+    # temporary of Gamma's size costs more than the arithmetic)
+    Gamma = np.subtract(S[:, :, None], np.repeat(S.T, 2, axis=1), out=np.empty((n, 3, 2 * n)))
+    Gamma *= B[:, 2, :].ravel()
+    Gamma += B.transpose(1, 0, 2).reshape(3, 2 * n)
+    Gamma *= np.repeat(np.tri(n), 2, axis=1)[:, None, :]  # zero above the block diagonal
+    return Phi, Gamma.reshape(3 * n, 2 * n)
 
 
 class LinearMPC:
@@ -165,6 +175,8 @@ class LinearMPC:
         self._last = reference.last
         self._qbar = np.tile(self.q, n)
         self._rbar = np.tile(self.r, n)
+        # about each pose and the input held from it: every sample's window reads its rows
+        self._A, self._B = linearise(self._poses[:len(self._inputs)], self._inputs, self.T)
 
     def plan(self, k: int, pose: np.ndarray) -> tuple[np.ndarray, int, float]:
         """(dU (N, 2), number of active wheel-speed bounds, predicted cost) at sample k from `pose`."""
@@ -172,18 +184,19 @@ class LinearMPC:
         ref_x, ref_u = self._poses[k:k + n], self._inputs[k:k + n]
         dx0 = np.asarray(pose, dtype=float) - ref_x[0]
         dx0[2] = nearest_branch(float(pose[2]), float(ref_x[0, 2])) - ref_x[0, 2]
-        Phi, Gamma = condense(*linearise(ref_x, ref_u, self.T))
+        Phi, Gamma = condense(self._A[k:k + n], self._B[k:k + n])
         QG = self._qbar[:, None] * Gamma
         H = Gamma.T @ QG
         H[np.diag_indices_from(H)] += self._rbar
-        g = QG.T @ (Phi @ dx0)
+        free = Phi @ dx0  # the predicted states without moves
+        g = QG.T @ free
         factor = cho_factor(H)
         dU = -cho_solve(factor, g)
         wheels = (ref_u + dU.reshape(n, 2)) @ self._W.T
         active = 0
         if np.abs(wheels).max() > self.wheel_speed_max:
             dU, active = self._bounded(H, g, ref_u)
-        cost = float(dU @ H @ dU + 2 * g @ dU + dx0 @ (Phi.T @ (self._qbar[:, None] * Phi)) @ dx0)
+        cost = float(dU @ H @ dU + 2 * g @ dU + free @ (self._qbar * free))
         return dU.reshape(n, 2), active, cost
 
     def _bounded(self, H: np.ndarray, g: np.ndarray, ref_u: np.ndarray) -> tuple[np.ndarray, int]:
