@@ -29,9 +29,9 @@ PASSTHROUGH = {
 }
 
 
-def _listing(registry, help_wanted: bool) -> str:
-    # the listing imports every registered part to read its options: only when help is printed
-    return f" Registered: {registry.listing()}." if help_wanted else ""
+def _listing(registry) -> str:
+    # the built-ins' options come from a generated table (dwmr.runs.part_options): no part is imported
+    return f" Registered: {registry.listing()}."
 
 
 class _Version(argparse.Action):
@@ -46,18 +46,18 @@ class _Version(argparse.Action):
         parser.exit()
 
 
-def parser(help_wanted: bool = True) -> argparse.ArgumentParser:
+def parser() -> argparse.ArgumentParser:
     p = Parser(prog="dwmr", description=__doc__.splitlines()[0])
     p.add_argument("--version", action=_Version, nargs=0, help="dwmr's version, and whether every package is the lock's")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
     r = sub.add_parser("run", help="run one closed-loop experiment and write its run directory")
     r.add_argument("path", nargs="?", default=None,
-                   help=f"reference path (default: paper, or the config file's).{_listing(PATHS, help_wanted)}")
+                   help=f"reference path (default: paper, or the config file's).{_listing(PATHS)}")
     r.add_argument("--plant", default=None,
-                   help=f"plant (default: mujoco).{_listing(PLANTS, help_wanted)}")
+                   help=f"plant (default: mujoco).{_listing(PLANTS)}")
     r.add_argument("--controller", default=None, metavar="NAME | FILE.py:NAME | MODULE:NAME",
                    help="the paper's commuted exact design (default), a baseline, or your own "
-                        f"(a factory NAME(T, **options)).{_listing(CONTROLLERS, help_wanted)}")
+                        f"(a factory NAME(T, **options)).{_listing(CONTROLLERS)}")
     r.add_argument("--config", type=Path, default=None, metavar="FILE",
                    help="a TOML file of RunSpec fields, or a finished run's metrics.json (re-runs it); "
                         "the other options override it")
@@ -200,12 +200,11 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    help_wanted = any(a in ("-h", "--help") for a in argv)
-    args, rest = parser(help_wanted).parse_known_args(argv)
+    args, rest = parser().parse_known_args(argv)
     if args.command in PASSTHROUGH:  # benchmarks parse their own options
         return importlib.import_module(PASSTHROUGH[args.command][0]).main(rest)
     if rest:
-        parser(False).error(f"unrecognized arguments: {' '.join(rest)}")
+        parser().error(f"unrecognized arguments: {' '.join(rest)}")
     if args.command == "sweep":
         return run_grid(args)
     if args.command == "versions":

@@ -111,6 +111,13 @@ def test_a_command_imports_only_what_it_uses(tmp_path, args, heavy):
             f"print(status, [m for m in {HEAVY!r} if m in sys.modules])\n")
     res = subprocess.run([sys.executable, "-c", code, *args, *out], capture_output=True, text=True, cwd=tmp_path)
     assert res.stdout.endswith(f"\n0 {heavy}\n"), res.stdout[-2000:] + res.stderr
+    if args == ("run", "--help"):  # every part, with the options its factory's signature takes
+        from dwmr.runs.registry import CONTROLLERS, PATHS, PLANTS
+
+        text = " ".join(res.stdout.split())
+        for registry in (CONTROLLERS, PLANTS, PATHS):
+            for name in registry:
+                assert f"{name} ({', '.join(registry.options(name)) or 'no options'}): " in text, name
 
 
 def test_unknown_path_is_one_line_and_exit_status_2():
