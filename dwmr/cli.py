@@ -15,10 +15,8 @@ from pathlib import Path
 
 from dwmr.validation import Parser, count, number, numbers
 from dwmr.runs.ensemble import DEFAULT_MEMBERS
-from dwmr.runs.config import spec_from_arguments
 from dwmr.runs.options import option
-from dwmr.runs.registry import CONTROLLERS, PATHS, PLANTS, label
-from dwmr.runs.spec import RunSpec, execute, summary
+from dwmr.runs.registry import CONTROLLERS, PATHS, PLANTS
 from dwmr.studies import arguments
 
 
@@ -212,6 +210,9 @@ def _main(argv: list[str] | None) -> int:
 
         print(report())
         return 0
+    from dwmr.runs.config import spec_from_arguments  # a run's machinery: not for --help
+    from dwmr.runs.spec import execute, summary
+
     try:
         from dwmr.views.figure_options import parse_formats, parse_style
 
