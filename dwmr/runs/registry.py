@@ -257,8 +257,9 @@ PATHS.add("s_curve", "dwmr.model.paths.tracks:s_curve", "smooth 90 deg turns lef
 
 
 def option_table() -> dict[str, tuple[str, ...] | None]:
-    """The options of every built-in part ("module:attribute" of the factory -> its option names,
-    None when it takes any), read from the factories' signatures: this imports every part."""
+    """The options of every part registered by a "module:attribute" string (in a fresh process,
+    the built-ins): that string -> its option names, None when it takes any, read from the
+    factories' signatures. This imports every part."""
     table = {}
     for registry in (CONTROLLERS, PLANTS, PATHS):
         for entry in registry._entries.values():
