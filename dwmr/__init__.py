@@ -14,6 +14,12 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 if __import__("sys").platform.startswith("linux"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
+# Rerun's own log lines when a live stream breaks (its gRPC client's and the recording stream's
+# errors) say what dwmr then says in one line, with the cause: the stream broke, the run directory
+# is complete. They are left out by default; every other Rerun warning stays. A user's own
+# setting wins.
+os.environ.setdefault("RUST_LOG", "warn,re_grpc_client=off,re_sdk::recording_stream=off")
+
 # The names a user's own parts and scripts need, importable from dwmr itself (`from dwmr import
 # Controller, RunSpec`); each module is imported on first use, so `import dwmr` stays light (no
 # MuJoCo, Rerun or matplotlib).

@@ -254,9 +254,9 @@ def test_connecting_to_a_server_that_is_not_rerun_keeps_the_run_and_exits_1(tmp_
                 break
             except OSError:
                 assert time.monotonic() < deadline, "the web server did not start"
-        quiet = {**os.environ, "RUST_LOG": "off"}  # without Rerun's own log lines
+        env = {k: v for k, v in os.environ.items() if k != "RUST_LOG"}  # dwmr's default: Rerun's lines left out
         res = subprocess.run([sys.executable, "-m", "dwmr", "run", "circle", *FAST, "--out", "r",
-                              f"--connect={port}"], capture_output=True, text=True, cwd=tmp_path, env=quiet)
+                              f"--connect={port}"], capture_output=True, text=True, cwd=tmp_path, env=env)
     finally:
         server.terminate()
         server.wait()
