@@ -204,3 +204,30 @@ def test_on_a_run_the_split_bounds_the_true_error(plant):
     else:
         assert m["max_odometry_error"] > 0.0
         assert m["max_position_error_true"] <= m["max_odometry_error"] + m["max_tracking_error_odometry"]
+
+
+@pytest.mark.parametrize("late, lost", [(0.2, False), (0.3, True)])
+def test_a_run_has_lost_its_path_when_it_is_far_off_after_the_transient(late, lost):
+    """Far off during the transient (an initial error of a metre) is not lost; far off after it is.
+    A run shorter than the transient is judged by its end."""
+    from dwmr.logs.evaluation import LOST_PATH_M
+
+    T = 0.5
+    n = int(TRANSIENT_S / T) + 4
+    pos = np.full(n, 0.01)
+    pos[0] = 1.0  # the transient
+    pos[-2] = late
+    assert transient(pos, T)["lost_path"] is (late > LOST_PATH_M) is lost
+    assert transient(np.array([1.0, late]), T)["lost_path"] is lost  # shorter than the transient
+
+
+@pytest.mark.slow
+def test_a_lost_path_is_said_in_the_runs_summary_and_metrics(tmp_path):
+    """The paper's design on the figure-eight on MuJoCo at T = 0.05 s ends metres off (the sampling
+    study's finding); the same run on the kinematic plant tracks at round-off."""
+    from dwmr.runs.spec import execute, summary
+
+    for plant, lost in (("mujoco", True), ("kinematic", False)):
+        m = execute(RunSpec(path="figure8", plant=plant, T=0.05), tmp_path / plant, rrd=False, figures=False)
+        assert m["lost_path"] is lost and m["failure"] is None
+        assert ("LOST ITS PATH" in summary(m, m.run_dir)) is lost

@@ -17,6 +17,9 @@ SETTLE_M = 0.01  # settling band of the true position error
 TRANSIENT_S = 10.0  # "after the transient": from this time on
 SUBSAMPLES = 20  # points per sample on the kinematic robot's own inter-sample arcs
 WINDOW_S = 1.0  # the nearest path point is looked for within this time of the robot's own
+# a run has lost its path when, after the transient, the robot is this far from the reference:
+# most of its own axle (0.288 m) off the path, fifty times the paper run's largest error
+LOST_PATH_M = 0.25
 
 
 def position_error(log: RunLog, pose: str = "true", against: str = "reference") -> np.ndarray:
@@ -230,12 +233,16 @@ def model_step_error(log: RunLog) -> float | None:
 
 
 def transient(pos: np.ndarray, T: float) -> dict:
-    """Settling time to SETTLE_M, the largest error after TRANSIENT_S and the final error."""
+    """Settling time to SETTLE_M, the largest error after TRANSIENT_S and the final error, and
+    `lost_path`: whether the largest error after TRANSIENT_S (a shorter run: its final error)
+    exceeds LOST_PATH_M."""
     outside = np.flatnonzero(pos > SETTLE_M)
     settled = 0 if len(outside) == 0 else outside[-1] + 1
     after = pos[int(np.ceil(TRANSIENT_S / T - 1e-9)):]
+    late = float(after.max()) if len(after) else float(pos[-1])  # a run shorter than the transient: its end
     return {
         "settling_time_s": float(settled * T) if settled < len(pos) else None,
         "max_position_error_after_transient": float(after.max()) if len(after) else None,
         "final_position_error_true": float(pos[-1]),
+        "lost_path": late > LOST_PATH_M,
     }

@@ -18,6 +18,7 @@ from dwmr.runs.ensemble import Spread, check_members, offset
 from dwmr.model.bounds import FLOOR_M
 from dwmr.model.gains import Poles
 from dwmr.runs.loop import run
+from dwmr.logs.evaluation import LOST_PATH_M, TRANSIENT_S
 from dwmr.logs.metrics import compute_metrics
 from dwmr.runs import folders, rundir
 from dwmr.validation import finite_number, plain
@@ -304,6 +305,12 @@ def summary(metrics: dict, out: Path) -> str:
     ]
     if metrics.get("failure"):
         lines.append(f"The run FAILED, {metrics['failure']}; what was logged until then is kept.")
+    elif metrics.get("lost_path"):
+        late = metrics["max_position_error_after_transient"]
+        when = f"after its first {TRANSIENT_S:g} s" if late is not None else "at its end"
+        lines.append(f"The robot LOST ITS PATH: {when} it was up to "
+                     f"{late if late is not None else metrics['final_position_error_true']:.3g} m off the reference "
+                     f"(lost: beyond {LOST_PATH_M} m); another --controller or --T may track it.")
     if err["e1"] is not None:
         line = (f"Max |e1|, |e2| = {err['e1']:.3g}, {err['e2']:.3g} m, |e3| = {err['e3']:.3g} rad (odometry); "
                 f"max true position error {metrics['max_position_error_true']:.3g} m.")
