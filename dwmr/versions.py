@@ -1,7 +1,7 @@
 """The versions a run uses, held against the lock the project's tables were produced with.
 
 `dwmr/constraints.txt` is the lock: the exact version of every package that `pip install
-".[test,ray,gym,video]"` brings, resolved on one day and read by pip as a constraints file
+".[test,ray,gym,video,docs,fast]"` brings, resolved on one day and read by pip as a constraints file
 (`pip install -c dwmr/constraints.txt ...`, the README's Quick start and CI). The pyproject keeps
 compatible ranges, so dwmr also installs into an environment of its own; there a different engine
 version or CPU may move the figures of a sensitive run in their last digits or, for an

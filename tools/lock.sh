@@ -6,7 +6,7 @@
 #     bash tools/lock.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
-extras="test,ray,gym,video,docs"
+extras="test,ray,gym,video,docs,fast"
 venv=$(mktemp -d)
 trap 'rm -rf "$venv"' EXIT
 python3 -m venv "$venv"

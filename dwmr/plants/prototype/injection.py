@@ -21,6 +21,9 @@ from dwmr.plants.prototype.faults import Faults
 from dwmr.plants.prototype.kernel import EncoderReads, Segment
 
 
+MISS_CHUNK = 4096  # missed-count gaps drawn at a time
+
+
 class FaultyEncoder:
     """One encoder with reading noise and missed counts (only used when either is on).
 
@@ -33,7 +36,7 @@ class FaultyEncoder:
 
     __slots__ = ("p", "rng", "chunk", "gaps", "ig", "pq", "trav", "miss", "lost")
 
-    def __init__(self, p: float, rng: np.random.Generator, q0: int, chunk: int = 4096):
+    def __init__(self, p: float, rng: np.random.Generator, q0: int, chunk: int = MISS_CHUNK):
         self.p, self.rng, self.chunk = p, rng, chunk
         self.gaps: list[int] = []
         self.ig = 0
@@ -44,11 +47,15 @@ class FaultyEncoder:
 
     def _next_gap(self) -> int:
         if self.ig == len(self.gaps):
-            self.gaps = self.rng.geometric(self.p, size=self.chunk).tolist()
+            self.gaps = self.draw_chunk().tolist()
             self.ig = 0
         g = self.gaps[self.ig]
         self.ig += 1
         return g
+
+    def draw_chunk(self) -> np.ndarray:
+        """The stream's next `chunk` gaps (counts of travel from one miss to the next)."""
+        return self.rng.geometric(self.p, size=self.chunk)
 
     def read(self, x: float, noise: float) -> int:
         q = math.floor(x)
@@ -86,9 +93,9 @@ class FaultInjection:
             f = self.faults
             s_noise, s_miss_r, s_miss_l = np.random.SeedSequence(f.seed).spawn(3)
             self._noise_rng = np.random.default_rng(s_noise)
-            self._enc_r = FaultyEncoder(f.missed_count_prob, np.random.default_rng(s_miss_r), cr)
-            self._enc_l = FaultyEncoder(f.missed_count_prob, np.random.default_rng(s_miss_l), cl)
-            (nr,), (nl,) = self._draw_noise(1)
+            self._enc_r = FaultyEncoder(f.missed_count_prob, np.random.default_rng(s_miss_r), cr, MISS_CHUNK)
+            self._enc_l = FaultyEncoder(f.missed_count_prob, np.random.default_rng(s_miss_l), cl, MISS_CHUNK)
+            nr, nl = self._draw_noise(1)[:, 0].tolist()
             cr = self._enc_r.read(x_right, nr)
             cl = self._enc_l.read(x_left, nl)
         return cr, cl
@@ -112,13 +119,21 @@ class FaultInjection:
         """This sample's faulty encoder reads and noise, or None when the encoders are ideal."""
         if not self.encoders_on:
             return None
-        nz_r, nz_l = self._draw_noise(self.ticks)
-        return self._enc_r.read, self._enc_l.read, nz_r, nz_l
+        nz = self.encoder_noise()
+        return self._enc_r.read, self._enc_l.read, nz[0].tolist(), nz[1].tolist()
 
-    def _draw_noise(self, k: int) -> tuple[list[float], list[float]]:
+    @property
+    def encoders(self) -> tuple[FaultyEncoder, FaultyEncoder]:
+        """The (right, left) faulty encoders of the run since the last reset."""
+        return self._enc_r, self._enc_l
+
+    def encoder_noise(self) -> np.ndarray:
+        """This sample's reading noise, (2, ticks) counts (rows right, left); zeros without it."""
+        return self._draw_noise(self.ticks)
+
+    def _draw_noise(self, k: int) -> np.ndarray:
         """k encoder-noise values per wheel (counts), in one vectorised call."""
         sigma = self.faults.encoder_noise_counts
         if sigma == 0:
-            return [0.0] * k, [0.0] * k
-        a = self._noise_rng.normal(0.0, sigma, size=(2, k))
-        return a[0].tolist(), a[1].tolist()
+            return np.zeros((2, k))
+        return self._noise_rng.normal(0.0, sigma, size=(2, k))

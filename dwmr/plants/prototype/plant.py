@@ -32,6 +32,7 @@ from dwmr.plants.prototype.friction import StribeckFriction
 from dwmr.plants.prototype.injection import FaultInjection
 from dwmr.plants.prototype.inner_loop import InnerLoopParams
 from dwmr.plants.prototype.kernel import KernelConstants, LoopState, TraceBuffer, run_ticks
+from dwmr.plants.prototype.kernel_choice import KERNELS, default_kernel
 from dwmr.plants.prototype.model import ModelParams
 from dwmr.plants.prototype.motor import feedforward_voltage, identified
 from dwmr.plants.prototype.physics import RobotPhysics, unwrapped_yaw
@@ -54,6 +55,9 @@ class MujocoPlant:
     Parts, each public: `physics` (RobotPhysics: model, data, named addresses), `constants`
     (the kernel's KernelConstants), `injection` (FaultInjection), `friction` (StribeckFriction,
     or None for Coulomb-only gearboxes); `model`, `data` are the physics' own.
+
+    kernel: "python" (`kernel.run_ticks`) or "compiled" (`compiled.CompiledKernel`, numba: the
+    `fast` extra), the same ticks bit for bit; None: `kernel_choice.default_kernel()`.
     """
 
     name = "mujoco"
@@ -66,6 +70,7 @@ class MujocoPlant:
         loop: InnerLoopParams = InnerLoopParams(),
         faults: Faults | dict = Faults(),
         trace_every: int = 1,
+        kernel: str | None = None,
     ):
         if isinstance(faults, dict):
             faults = Faults.from_dict(faults)
@@ -86,6 +91,9 @@ class MujocoPlant:
         if self.n % trace_every:
             raise ValueError(f"trace_every must divide the {self.n} ticks of a sample, got {trace_every}")
         self.trace_every = trace_every
+        self.kernel = default_kernel() if kernel is None else kernel
+        if self.kernel not in KERNELS:
+            raise ValueError(f"kernel must be one of {', '.join(KERNELS)}, got {self.kernel!r}")
         self.injection = FaultInjection(faults, self.n, self.dt, loop.motor.v_max)
         self.physics = RobotPhysics(params, faults.scene)
         self.model, self.data = self.physics.model, self.physics.data
@@ -102,6 +110,14 @@ class MujocoPlant:
         self._tick_times = self.dt * trace_every * np.arange(1, self._trace.rows + 1)
         qr, ql = self.physics.wheel_qpos
         self._trace_source = np.array([0, 0, 1, 0, qr, ql, self.model.nq, self.model.nq + 1])
+        self._compiled = None
+        if self.kernel == "compiled":
+            try:
+                from dwmr.plants.prototype.compiled import CompiledKernel
+            except ImportError as e:
+                raise ValueError(f"kernel 'compiled' needs numba ({e}): pip install 'dwmr[fast]'") from None
+            self._compiled = CompiledKernel(self.model, self.data, self.physics.wheel_qpos, self.physics.motor_ctrl,
+                                            self.constants, self._trace, self.injection, self.friction)
         self.reset(np.zeros(3))
 
     @classmethod
@@ -136,7 +152,11 @@ class MujocoPlant:
         qr, ql = self.physics.wheel_qpos
         kc = self.constants.counts_per_rad
         cr, cl = self.injection.reset(float(self.data.qpos[qr]) * kc, float(self.data.qpos[ql]) * kc)
-        self._state = LoopState(cr, cl, self.loop.speed_window, (x1, x2, th))
+        if self._compiled is None:
+            self._state = LoopState(cr, cl, self.loop.speed_window, (x1, x2, th))
+        else:  # the compiled kernel carries the same state in its arrays
+            self._compiled.reset(cr, cl, (x1, x2, th))
+            self._state = self._compiled
         self._theta_true = th
         return np.array([x1, x2, th]), np.array([x1, x2, th])
 
@@ -155,8 +175,11 @@ class MujocoPlant:
         if inj.battery_on:
             phys.scale_motor_gains(scale)
         c0r, c0l = self._state.pcr, self._state.pcl
-        sums = run_ticks(self.model, self.data, phys.wheel_qpos, phys.motor_ctrl, self.constants,
-                         self._state, segments, self._trace, inj.encoder_reads(), self.friction)
+        if self._compiled is None:
+            sums = run_ticks(self.model, self.data, phys.wheel_qpos, phys.motor_ctrl, self.constants,
+                             self._state, segments, self._trace, inj.encoder_reads(), self.friction)
+        else:
+            sums = self._compiled.run(segments)
 
         trace = self._make_trace(t0, sums.rows)
         self._theta_true = float(trace[-1, 3])
