@@ -3,6 +3,7 @@ the same runs give the same signals and traces bit for bit (np.array_equal, not 
 compiled copy does the same float64 operations in the same order and calls the same mj_step)."""
 from __future__ import annotations
 
+import os
 import sys
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 
 from dwmr.plants.prototype import injection
 from dwmr.plants.prototype.faults import IDEALISED_FRICTION
+from dwmr.plants.prototype.kernel_choice import compiled_available, prefer_compiled
 from dwmr.plants.prototype.plant import MujocoPlant
 from dwmr.runs.spec import RunSpec, build, simulate
 
@@ -83,3 +85,14 @@ def test_compiled_kernel_without_numba_says_so(monkeypatch):
     monkeypatch.delitem(sys.modules, "dwmr.plants.prototype.compiled", raising=False)
     with pytest.raises(ValueError, match=r"kernel 'compiled' needs numba .*pip install 'dwmr\[fast\]'"):
         MujocoPlant(0.1, kernel="compiled")
+
+
+def test_sweep_workers_prefer_the_compiled_kernel_unless_told(monkeypatch):
+    """A sweep worker (`prefer_compiled`) takes the compiled kernel when numba is installed and
+    keeps an explicit DWMR_KERNEL."""
+    monkeypatch.setenv("DWMR_KERNEL", "python")
+    prefer_compiled()
+    assert os.environ["DWMR_KERNEL"] == "python"
+    monkeypatch.delenv("DWMR_KERNEL")
+    prefer_compiled()
+    assert os.environ.get("DWMR_KERNEL") == ("compiled" if compiled_available() else None)

@@ -35,6 +35,7 @@ from pathlib import Path
 from dwmr.runs import folders, rundir
 from dwmr.runs.ensemble import check_members
 from dwmr.logs.metrics import FIGURES
+from dwmr.plants.prototype.kernel_choice import prefer_compiled
 from dwmr.versions import as_text
 from dwmr.runs.registry import label
 from dwmr.runs.spec import RunSpec, execute
@@ -249,6 +250,7 @@ def _worker_init(parent: int) -> None:
     It ignores Ctrl-C from its first instruction (`_spawning`), so a Ctrl-C to the whole process
     group during its start-up prints no KeyboardInterrupt traceback from the middle of an import."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    prefer_compiled()  # a worker runs many runs: the compiled kernel's start-up is paid once
     if sys.platform.startswith("linux"):
         with contextlib.suppress(Exception):
             import ctypes

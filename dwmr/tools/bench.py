@@ -5,7 +5,9 @@ same motion (the robot driving a 0.3 m/s, 0.5 rad/s arc from rest):
   raw   - a Python loop of `mujoco.mj_step(m, d)` with the two voltages held constant at the
           plant's feed-forward values;
   plant - `MujocoPlant.hold` (physics + PID + encoders + odometry + the 1 kHz trace), one
-          mj_step per tick.
+          mj_step per tick, with the Python kernel and, when numba is installed (the `fast`
+          extra), with the compiled kernel (its compilation or cache load not counted); the
+          runs timed below use the default kernel (DWMR_KERNEL, else Python).
 Each is repeated `--repeats` times, alternating, and the best (least disturbed) run of each is
 reported: other processes on a shared machine only ever slow a run down. The median of the
 ratios of adjacent pairs is printed beside it, as a check less sensitive to one lucky run.
@@ -42,6 +44,7 @@ import numpy as np
 
 from dwmr.validation import Parser, count, number_in
 from dwmr.plants.prototype.motor import feedforward_voltage
+from dwmr.plants.prototype.kernel_choice import compiled_available
 from dwmr.plants.prototype.plant import MujocoPlant
 
 U1, U2 = 0.3, 0.5
@@ -73,18 +76,26 @@ def plant_steps_per_s(plant: MujocoPlant, steps: int) -> float:
     return holds * plant.n / (time.perf_counter() - t)
 
 
-def measure(seconds: float = 5.0, repeats: int = 31, T: float = 0.5, trace_every: int = 1) -> dict:
-    plant = MujocoPlant(T, trace_every=trace_every)
-    steps = round(seconds / plant.dt)
-    _raw(plant, 2000)  # warm-up
-    plant_steps_per_s(plant, 2000)
-    raw, full = [], []
+def measure(seconds: float = 5.0, repeats: int = 31, T: float = 0.5, trace_every: int = 1,
+            kernels: tuple[str, ...] = ("python",)) -> dict:
+    """Steps per second of raw mj_step and of the plant with each of `kernels`, alternating:
+    {"raw": best, "raw_all": every run, KERNEL: {"plant", "ratio", "pair_ratio", "plant_all"}}."""
+    plants = {k: MujocoPlant(T, trace_every=trace_every, kernel=k) for k in kernels}
+    first = plants[kernels[0]]
+    steps = round(seconds / first.dt)
+    _raw(first, 2000)  # warm-up (and the compiled kernel's compilation)
+    for plant in plants.values():
+        plant_steps_per_s(plant, 2000)
+    raw, full = [], {k: [] for k in kernels}
     for _ in range(repeats):
-        raw.append(_raw(plant, steps))
-        full.append(plant_steps_per_s(plant, steps))
-    return {"raw": max(raw), "plant": max(full), "ratio": max(full) / max(raw),
-            "pair_ratio": float(np.median(np.divide(full, raw))),
-            "raw_all": raw, "plant_all": full, "steps": steps, "T": plant.T}
+        raw.append(_raw(first, steps))
+        for k, plant in plants.items():
+            full[k].append(plant_steps_per_s(plant, steps))
+    out: dict = {"raw": max(raw), "raw_all": raw, "steps": steps, "T": first.T}
+    for k, runs in full.items():
+        out[k] = {"plant": max(runs), "ratio": max(runs) / max(raw),
+                  "pair_ratio": float(np.median(np.divide(runs, raw))), "plant_all": runs}
+    return out
 
 
 def recording_cost(repeats: int = 5) -> dict:
@@ -276,12 +287,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trace-every", type=count(1, "ticks of a 0.5 s sample", divides=500), default=1,
                     help="plant trace decimation in ticks (1: the 1 kHz trace the plant records by default)")
     args = ap.parse_args(argv)
-    r = measure(args.seconds, args.repeats, trace_every=args.trace_every)
+    kernels = ("python", "compiled") if compiled_available() else ("python",)
+    r = measure(args.seconds, args.repeats, trace_every=args.trace_every, kernels=kernels)
     print(f"mujoco {mujoco.__version__}, Python {platform.python_version()}, one thread; "
           f"{r['steps']} steps per run, best of {args.repeats}; plant trace every {args.trace_every} tick(s)")
     print(f"raw mj_step      {r['raw']:10.0f} steps/s   (median {np.median(r['raw_all']):.0f})")
-    print(f"full plant       {r['plant']:10.0f} steps/s   (median {np.median(r['plant_all']):.0f})")
-    print(f"ratio plant/raw  {r['ratio']:10.3f}        (target >= 0.77; median of adjacent pairs {r['pair_ratio']:.3f})")
+    for k, label, ratio, target in zip(kernels, ("full plant", "compiled plant"),
+                                       ("ratio plant/raw", "ratio compiled/raw"), (0.77, 0.92)):
+        p = r[k]
+        print(f"{label:<16} {p['plant']:10.0f} steps/s   (median {np.median(p['plant_all']):.0f}; {k} kernel)")
+        print(f"{ratio:<18} {p['ratio']:8.3f}        (target >= {target}; median of adjacent pairs "
+              f"{p['pair_ratio']:.3f})")
+    if len(kernels) == 1:
+        print("compiled plant   not measured: numba is not installed (pip install 'dwmr[fast]')")
     c = recording_cost(args.paper_repeats)
     print(f"paper run        {c['simulate_s']:10.3f} s        ({c['simulated_s']:.1f} s simulated: "
           f"{c['realtime']:.0f} x real time; target >= 40)")
