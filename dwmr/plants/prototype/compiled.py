@@ -75,6 +75,45 @@ def _read_with_misses(enc, e, x, gaps):
             enc[e, IG] += 1
 
 
+@numba.njit(cache=True, inline="always")
+def _pid(sp, w, integ, prev_w, ff, kp, kidt, kd_dt, derivative, band, nband, vmax, vmin):
+    """One wheel's PID + feed-forward with conditional-integration anti-windup and saturation, as
+    kernel.run_ticks writes it for each wheel: (volts, integrator, previous speed, saturated)."""
+    e = sp - w
+    integ_new = integ + kidt * e if nband < e < band else integ
+    v = ff + kp * e + integ_new
+    if derivative:
+        v -= kd_dt * (w - prev_w)
+        prev_w = w
+    sat = False
+    if v > vmax:
+        v = vmax
+        sat = True
+        if e <= 0.0:
+            integ = integ_new
+    elif v < vmin:
+        v = vmin
+        sat = True
+        if e >= 0.0:
+            integ = integ_new
+    else:
+        integ = integ_new
+    return v, integ, prev_w, sat
+
+
+@numba.njit(cache=True, inline="always")
+def _stribeck(floss, dof, w, hot, fc, drop, ivs, vcut, nvcut):
+    """StribeckFriction.apply for one wheel, as kernel.run_ticks writes it: returns whether its
+    level is raised above Coulomb."""
+    if nvcut < w < vcut:
+        x = w * ivs
+        floss[dof] = fc + drop * exp(-x * x)
+        return True
+    if hot:
+        floss[dof] = fc
+    return False
+
+
 @numba.njit(cache=True)
 def _ticks(m_ptr, d_ptr, qp, qv, ctrl, floss, ip, fp, seg, fs, st, ring, flat, noise, enc, gaps_r, gaps_l,
            start, resume):
@@ -107,62 +146,14 @@ def _ticks(m_ptr, d_ptr, qp, qv, ctrl, floss, ip, fp, seg, fs, st, ring, flat, n
         i0 = max(int(seg[k, 4]), start)
         for i in range(i0, i1):
             if not (resume and i == start):  # a resumed tick has stepped: its read is pending
-                sat = False
-                er = sp_r - wr
-                ir_new = ir + kidt * er if nband < er < band else ir
-                vr = ff_r + kp * er + ir_new
-                if derivative:
-                    vr -= kd_dt * (wr - pwr)
-                    pwr = wr
-                if vr > vmax:
-                    vr = vmax
-                    sat = True
-                    if er <= 0.0:
-                        ir = ir_new
-                elif vr < vmin:
-                    vr = vmin
-                    sat = True
-                    if er >= 0.0:
-                        ir = ir_new
-                else:
-                    ir = ir_new
-                el = sp_l - wl
-                il_new = il + kidt * el if nband < el < band else il
-                vl = ff_l + kp * el + il_new
-                if derivative:
-                    vl -= kd_dt * (wl - pwl)
-                    pwl = wl
-                if vl > vmax:
-                    vl = vmax
-                    sat = True
-                    if el <= 0.0:
-                        il = il_new
-                elif vl < vmin:
-                    vl = vmin
-                    sat = True
-                    if el >= 0.0:
-                        il = il_new
-                else:
-                    il = il_new
+                vr, ir, pwr, sat_r = _pid(sp_r, wr, ir, pwr, ff_r, kp, kidt, kd_dt, derivative, band, nband, vmax, vmin)
+                vl, il, pwl, sat_l = _pid(sp_l, wl, il, pwl, ff_l, kp, kidt, kd_dt, derivative, band, nband, vmax, vmin)
+                sat = sat_r or sat_l
                 ctrl[cr_i] = vr
                 ctrl[cl_i] = vl
                 if stick:
-                    w = qv[dvr]
-                    if nvcut_r < w < vcut_r:
-                        x = w * ivs_r
-                        floss[dvr] = fc_r + drop_r * exp(-x * x)
-                        hot_r = True
-                    elif hot_r:
-                        floss[dvr] = fc_r
-                        hot_r = False
-                    w = qv[dvl]
-                    if nvcut_l < w < vcut_l:
-                        x = w * ivs_l
-                        floss[dvl] = fc_l + drop_l * exp(-x * x)
-                        hot_l = True
-                    elif hot_l:
-                        floss[dvl] = fc_l
-                        hot_l = False
+                    hot_r = _stribeck(floss, dvr, qv[dvr], hot_r, fc_r, drop_r, ivs_r, vcut_r, nvcut_r)
+                    hot_l = _stribeck(floss, dvl, qv[dvl], hot_l, fc_l, drop_l, ivs_l, vcut_l, nvcut_l)
                 mj_step(m_ptr, d_ptr)
                 sum_vr += vr
                 sum_vl += vl
