@@ -6,7 +6,6 @@ Its parts are named in the registries (dwmr.runs.registry) and built as `factory
 """
 from __future__ import annotations
 
-import hashlib
 import json
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -160,7 +159,7 @@ class RunSpec:
         """{file: sha256} of the user's files (FILE.py parts, a path file): recorded with the run,
         so that a result can be told from one of an edited file."""
         files = [source_file(getattr(self, name)) for name in ("path", "plant", "controller")]
-        return {str(f): hashlib.sha256(f.read_bytes()).hexdigest() for f in files if f is not None and f.is_file()}
+        return {str(f): folders.file_record(f)["sha256"] for f in files if f is not None and f.is_file()}
 
     def as_config(self) -> dict:
         """The spec as plain JSON data (metrics.json's config.spec; a config file's fields)."""
