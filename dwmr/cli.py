@@ -54,7 +54,8 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--plant", default=None,
                    help=f"plant (default: mujoco).{_listing(PLANTS)}")
     r.add_argument("--controller", default=None, metavar="NAME | FILE.py:NAME | MODULE:NAME",
-                   help="the paper's commuted exact design (default), a baseline, or your own "
+                   help="the paper's commuted exact design (the default on the paper's path; "
+                        "exact_point on any other), a baseline, or your own "
                         f"(a factory NAME(T, **options)).{_listing(CONTROLLERS)}")
     r.add_argument("--config", type=Path, default=None, metavar="FILE",
                    help="a TOML file of RunSpec fields, or a finished run's metrics.json (re-runs it); "

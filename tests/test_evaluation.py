@@ -228,6 +228,7 @@ def test_a_lost_path_is_said_in_the_runs_summary_and_metrics(tmp_path):
     from dwmr.runs.spec import execute, summary
 
     for plant, lost in (("mujoco", True), ("kinematic", False)):
-        m = execute(RunSpec(path="figure8", plant=plant, T=0.05), tmp_path / plant, rrd=False, figures=False)
+        m = execute(RunSpec(path="figure8", plant=plant, controller="exact", T=0.05), tmp_path / plant, rrd=False,
+                    figures=False)
         assert m["lost_path"] is lost and m["failure"] is None
         assert ("LOST ITS PATH" in summary(m, m.run_dir)) is lost

@@ -192,7 +192,7 @@ def test_a_hostile_config_is_one_line(cwd, capsys, name, content, names):
 
 @pytest.mark.parametrize("field, names", [
     ("T = 1%s" % ("0" * 400), "--T must be a finite number > 0 s"),  # TOML reads integers of any size
-    ("[controller_options]\neps = 1%s" % ("0" * 400), "eps must be a finite number"),
+    ('controller = "exact"\n[controller_options]\neps = 1%s' % ("0" * 400), "eps must be a finite number"),
     ("init_error = [1e300, 0, 0]", f"--init-error must be within {FLOOR_M:g}"),
     ("[controller_options]\n" + "a = " + "[" * 40 + "]" * 40, "controller_options.a nests more than"),
 ])
@@ -214,7 +214,7 @@ def test_a_binary_calibration_file_is_named(cwd, capsys):
     ('"plant_options.model" = ["exact", "wrong"]', "run plant_options.model = 'wrong': model must be"),
 ])
 def test_every_cell_of_a_grid_is_checked_before_the_first_run(tmp_path, axis, names):
-    (tmp_path / "g.toml").write_text(f'path = "circle"\nplant = "kinematic"\n[grid]\n{axis}\n')
+    (tmp_path / "g.toml").write_text(f'path = "circle"\nplant = "kinematic"\ncontroller = "exact"\n[grid]\n{axis}\n')
     with pytest.raises(ValueError, match=names):
         read_grid(tmp_path / "g.toml")
 

@@ -146,6 +146,6 @@ def test_a_path_file_is_a_user_source_and_an_edited_one_is_a_new_sweep_run(tmp_p
     spec = RunSpec(path=path, plant="kinematic")
     assert list(spec.user_sources()) == [str(Path(path).resolve())]
     before = run_id(spec)
-    assert before.startswith("wave-kinematic-exact-")
+    assert before.startswith("wave-kinematic-exact_point-")  # a user's path: exact_point by default
     write(tmp_path, "wave.csv", CSV.replace("1,0.4", "1,0.5"))
     assert run_id(spec) != before

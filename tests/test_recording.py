@@ -203,7 +203,7 @@ def test_a_real_runs_recording_shows_its_metrics_and_namespaced_config(tmp_path)
     from dwmr.runs.spec import RunSpec, execute
 
     out = tmp_path / "run"
-    metrics = execute(RunSpec(path="circle", plant="kinematic"), out, figures=False)
+    metrics = execute(RunSpec(path="circle", plant="kinematic", controller="exact"), out, figures=False)
     assert metrics == json.loads((out / "metrics.json").read_text())
     text = static(out / "run.rrd", "/config", "TextDocument:text")[0][0]
     section = text.split("## Metrics")[1].split("## Configuration")[0]

@@ -66,8 +66,8 @@ def test_numpy_scalars_are_accepted_as_plain_numbers():
 
 
 def test_a_spec_is_hashable_and_equal_specs_hash_alike():
-    a = RunSpec(path="circle", plant_options={"faults": {"seed": 2}}, controller_options={"eps": 0.1})
-    b = RunSpec(path="circle", plant_options={"faults": {"seed": 2}}, controller_options={"eps": 0.1})
+    a = RunSpec(path="circle", controller="exact", plant_options={"faults": {"seed": 2}}, controller_options={"eps": 0.1})
+    b = RunSpec(path="circle", controller="exact", plant_options={"faults": {"seed": 2}}, controller_options={"eps": 0.1})
     assert a == b and hash(a) == hash(b) and len({a, b, RunSpec()}) == 2
     assert hash(RunSpec()) == hash(RunSpec(T=np.float64(0.5)))
 

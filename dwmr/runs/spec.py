@@ -34,7 +34,8 @@ class RunSpec:
     """Defaults are the paper's experiment (Section 5.2) on the MuJoCo prototype.
 
     path, plant, controller: registered names (dwmr.runs.registry), or FILE.py:NAME / MODULE:NAME;
-        path also a path file (.csv, .toml, .json: dwmr.model.paths.files).
+        path also a path file (.csv, .toml, .json: dwmr.model.paths.files). controller None (not
+        given): `default_controller(path)`, the paper's design on the paper's path only.
     path_options, plant_options, controller_options: keyword options of their factories. The
         MuJoCo plant's are groups: {"model": {ModelParams fields}, "inner_loop": {InnerLoopParams
         fields}, "faults": {Faults fields}}.
@@ -57,7 +58,7 @@ class RunSpec:
 
     path: str = "paper"
     plant: str = "mujoco"
-    controller: str = "exact"
+    controller: str | None = None  # default_controller
     T: float = 0.5
     eps: float | None = None
     poles: Poles | None = None
@@ -71,6 +72,9 @@ class RunSpec:
     member: int = 0
 
     def __post_init__(self) -> None:
+        if self.controller is None:  # eps, poles and printed_gains are the paper's design's options
+            paper_options = self.eps is not None or self.poles is not None or self.printed_gains is True
+            object.__setattr__(self, "controller", default_controller(self.path, paper_options))
         for name, where in (("path", "path"), ("plant", "--plant"), ("controller", "--controller")):
             if not (isinstance(getattr(self, name), str) and getattr(self, name)):
                 raise ValueError(f"{where} must be a name (a string), got {getattr(self, name)!r}")
@@ -181,6 +185,18 @@ class RunSpec:
 
     def __hash__(self) -> int:
         return hash(json.dumps(self.as_config(), sort_keys=True))
+
+
+def default_controller(path: str, paper_options: bool = False) -> str:
+    """The controller of a spec that names none: the paper's commuted exact design on the paper's
+    path (Section 5.2's experiment, with its printed poles) or when the spec sets that design's
+    own options (`paper_options`: eps, poles, printed_gains), `exact_point` on every other path.
+
+    The printed poles are time constants of 8-10 s, set for the paper's line-arc-line: on paths
+    that turn again and again (the figure-eight, a sine, a zigzag of the user's) the paper's design
+    falls metres behind, and its commutation does not help. `exact_point` at lambda = 1 rad/s holds
+    every built-in path within millimetres (tests/test_default_controller.py)."""
+    return "exact" if path == "paper" or paper_options else "exact_point"
 
 
 def _tuple(value) -> tuple:
