@@ -522,9 +522,9 @@ def test_held_feedforward_follows_lines_and_arcs_exactly(name, path, T):
     (the arc read at the start must be the first moving one, not the sample at rest); on the
     figure-eight every arc has its own curvature, and the robot, on the path, is at a junction of
     two arcs at every sample (round-off must not hand it the previous arc's curvature)."""
-    log = closed_loop(TRACKERS[name](T, feedforward="held"), make_reference(path, T))
+    log = closed_loop(TRACKERS[name](T), make_reference(path, T))  # held: the default
     assert true_position_error(log).max() < 1e-9
-    inst = closed_loop(TRACKERS[name](T), make_reference(path, T))
+    inst = closed_loop(TRACKERS[name](T, feedforward="instantaneous"), make_reference(path, T))
     assert true_position_error(inst).max() > 1e-3  # the instantaneous speed lags by about half a sample
 
 

@@ -31,8 +31,8 @@ def test_quick_trackers_study(tmp_path):
     # on a circle at constant curvature pure pursuit's arc through the goal point is the circle
     # itself: with the sample's mean speed (held) the kinematic robot stays on the reference to
     # round-off; with the speed at kT (instantaneous) the speed ramp's first-order error remains
-    assert err(("pure_pursuit", "default, held", "kinematic", "zero_error")) < ROUND_OFF
-    assert err(("pure_pursuit", "default", "kinematic", "zero_error")) > 1e3 * ROUND_OFF
+    assert err(("pure_pursuit", "default", "kinematic", "zero_error")) < ROUND_OFF
+    assert err(("pure_pursuit", "default, instantaneous", "kinematic", "zero_error")) > 1e3 * ROUND_OFF
     # the MPC's model is the exact discrete model: at zero error its first move is the reference input
     for label in ("default", "matched"):
         assert err(("mpc", label, "kinematic", "zero_error")) < ROUND_OFF
@@ -40,7 +40,7 @@ def test_quick_trackers_study(tmp_path):
     # converges on the kinematic plant
     init = math.hypot(*study.INIT_ERROR[:2])
     for name, label, plant, scenario in by:
-        if plant == "kinematic" and scenario == "initial_error" and (label != "default" or name == "mpc"):
+        if plant == "kinematic" and scenario == "initial_error" and label != "default, instantaneous":
             assert err((name, label, plant, scenario), "final_position_error_true") < 1e-3 * init, (name, label)
     # the table shows the CSV's numbers (zero error: the max; initial error: the end error, in mm),
     # as the median of the two members and their range

@@ -14,10 +14,11 @@ more than the reference's speed over k_s). The along-track error obeys
 e_s[k+1] = (1 - k_s T) e_s[k] to first order, so k_s T must stay below 2; the default
 k_s = 1 1/s (a 1 s time constant) allows any T < 2 s, and dwmr's paths allow T <= 1 s.
 
-Feed-forward (`feedforward`): `instantaneous` reads v_r = the trajectory's speed at t = kT
-(`Reference.rates`), as an emulated continuous-time law does; `held` reads the sample's mean
-speed, the held input u1d[k] that covers the reference's arc from sample k to k + 1 in T. The
-curvature a follower reads is the path's, at its projection, in both variants.
+Feed-forward (`feedforward`): `held` (the default, the best-informed variant) reads the sample's
+mean speed, the held input u1d[k] that covers the reference's arc from sample k to k + 1 in T;
+`instantaneous` reads v_r = the trajectory's speed at t = kT (`Reference.rates`), as a naively
+emulated continuous-time law does, and lags the reference by about half a sample. The curvature a
+follower reads is the path's, at its projection, in both variants.
 
 The subclass gives the angular velocity from the speed, the projection and the heading error
 (`steer`), its gains and `columns`.
@@ -52,7 +53,7 @@ class PathFollower:
     columns: tuple[str, ...] = ("s", "s_d", "lateral", "heading_error", "kappa")
     units = {"s": "m", "s_d": "m", "lateral": "m", "heading_error": "rad", "kappa": "1/m"}
 
-    def __init__(self, T: float, k_s: float = K_S, feedforward: str = "instantaneous"):
+    def __init__(self, T: float, k_s: float = K_S, feedforward: str = "held"):
         self.T = check_period(T)
         self.k_s = check_positive("k_s", k_s, "1/s")
         if self.k_s * self.T >= 2:

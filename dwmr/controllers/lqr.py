@@ -101,7 +101,7 @@ class LQRSteering(PathFollower):
              "speed: reference + k_s along-track error"
 
     def __init__(self, T: float, q_e: float = Q_E, q_th: float = Q_TH, r: float = R_DELTA, v_min: float = V_MIN,
-                 k_s: float = K_S, feedforward: str = "instantaneous"):
+                 k_s: float = K_S, feedforward: str = "held"):
         super().__init__(T, k_s=k_s, feedforward=feedforward)
         self.q_e = check_positive("q_e", q_e, "1/m^2")
         self.q_th = check_positive("q_th", q_th, "1/rad^2")

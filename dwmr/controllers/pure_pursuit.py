@@ -61,7 +61,7 @@ class PurePursuit(PathFollower):
     design = "pure pursuit (Coulter 1992), ZOH; speed: reference + k_s along-track error"
 
     def __init__(self, T: float, k: float = K_LOOKAHEAD, Lfc: float = L_FC, k_s: float = K_S,
-                 feedforward: str = "instantaneous"):
+                 feedforward: str = "held"):
         super().__init__(T, k_s=k_s, feedforward=feedforward)
         self.k = check_positive("k", k, "s")
         self.Lfc = check_positive("Lfc", Lfc, "m")

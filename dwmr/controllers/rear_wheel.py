@@ -58,7 +58,7 @@ class RearWheelFeedback(PathFollower):
     design = "rear-wheel feedback (Samson 1992; Paden et al. 2016), ZOH; speed: reference + k_s along-track error"
 
     def __init__(self, T: float, k_th: float = K_TH, k_e: float = K_E, k_s: float = K_S,
-                 feedforward: str = "instantaneous"):
+                 feedforward: str = "held"):
         super().__init__(T, k_s=k_s, feedforward=feedforward)
         self.k_th = check_positive("k_th", k_th, "1/m")
         self.k_e = check_positive("k_e", k_e, "1/m^2")

@@ -6,8 +6,8 @@ sampling period: where each one wins, and why.
 The sampling study's axes: paths paper, circle and figure-eight, T in {0.05, 0.1, 0.2, 0.5, 1} s,
 zero initial error and the initial error (0.05 m, -0.05 m, 0.1 rad). Each tracker in its
 registered defaults (gains scaled to this robot, as its module says; the path followers read the
-reference speed at kT, `instantaneous`) and, for the followers, the same with the sample's mean
-speed (`held`), on the kinematic plant; and at matched bandwidth (each module's
+sample's mean speed, `held`) and, for the followers, the same with the reference speed at kT
+(`instantaneous`, naive emulation), on the kinematic plant; and at matched bandwidth (each module's
 `matched_options(1 rad/s, T)`: the lateral loop's roots -1 and -1.2 rad/s at 0.2 m/s, the
 along-track pole exp(-T); the followers with held speed), on both plants. Nothing is tuned.
 
@@ -47,7 +47,7 @@ def variants(name: str) -> list[tuple[str, tuple[str, ...], object]]:
     """(label, plants, options(T)) of one tracker."""
     out = [("default", ("kinematic",), lambda T: {})]
     if name in FOLLOWERS:
-        out.append(("default, held", ("kinematic",), lambda T: {"feedforward": "held"}))
+        out.append(("default, instantaneous", ("kinematic",), lambda T: {"feedforward": "instantaneous"}))
     out.append(("matched", ("kinematic", "mujoco"), lambda T: matched(name, T)))
     return out
 
