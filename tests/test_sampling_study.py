@@ -122,6 +122,19 @@ def test_best_designs_ranks_by_the_median_and_marks_overlapping_ranges_as_ties()
     assert row["second"] is None and row["best_tie"] is None and row["exact_robust"] is None
 
 
+def test_best_designs_ranks_by_the_metric_it_is_given():
+    """Ranked by the tracking error in the odometry frame, a design that wins only by odometry's
+    own error (the true error) loses: the two tables can disagree, and each says by what it ranks."""
+    rows = ensemble_rows({"kanayama, held": [0.004, 0.004], "exact_point": [0.005, 0.005]})
+    for r in rows:  # exact_point sees the smaller error; its odometry errs more
+        r["max_tracking_error_odometry"] = 0.001 if r["design"] == "exact_point" else 0.002
+    by_true, (row,) = sampling_period_study.best_designs(rows)
+    assert row["best"][1] == "kanayama, held" and "max true position error [mm]" in by_true
+    by_odometry, (row,) = sampling_period_study.best_designs(rows, "max_tracking_error_odometry")
+    assert row["best"][1] == "exact_point" and "max tracking error in the odometry frame" in by_odometry
+    assert row["exact_point"] == pytest.approx(0.5, rel=1e-12)  # against the best baseline, kanayama
+
+
 def test_a_target_holds_on_the_median_and_names_a_range_that_crosses_the_bound():
     study = sampling_period_study
     # zero error, circle, T = 0.5 s: bound 1 cm; median 9.5 mm within, the max 11 mm beyond
@@ -165,7 +178,7 @@ def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scena
     for col in ("design", "feedforward", "gains", "lambda", "scenario", "seed", "controller", "plant", "path", "T",
                 "max_position_error_true", "settling_time_s", "max_position_error_after_transient",
                 "final_position_error_true", "effort", "sat_time_s", "max_model_step_error", "switches", "failure",
-                "member", "versions"):
+                "member", "versions", "max_odometry_error", "max_tracking_error_odometry"):
         assert col in rows[0], col
     # every evaluation run twice, as members 0 and 1, with the same labels
     runs = lambda m: sorted((r["design"], r["gains"], r["scenario"], r["plant"], r["path"], r["T"], r["seed"])
@@ -220,6 +233,14 @@ def test_quick_study_writes_its_tables_and_never_evaluates_on_the_training_scena
                    shown([float(r["max_position_error_after_transient"]) for r in rs]),
                    shown([float(r["effort"]) for r in rs], 1), shown([float(r["sat_time_s"]) for r in rs], 1)]
         assert f"| exact_point | {path} | {' / '.join(figures)} |" in transients
+    # the errors split: the true error beside the error the controller sees and odometry's own
+    split = md.split("**errors split, mujoco, matched gains, zero error**")[1].split("\n\n**")[0]
+    for path in q["paths"]:
+        rs = cells[("exact_point", "matched", "zero_error", "mujoco", path)]
+        figures = [shown([float(r[m]) for r in rs]) for m in
+                   ("max_position_error_true", "max_tracking_error_odometry", "max_odometry_error")]
+        assert f"| exact_point | {path} | {' / '.join(figures)} |" in split
+    assert "Best design per (path, T, scenario)**, MuJoCo, max tracking error in the odometry frame" in md
     assert "| within 1.2x of the best baseline" in (tmp_path / "targets.md").read_text()
     for path in q["paths"]:
         assert (tmp_path / f"error_vs_T_{path}.png").stat().st_size > 10_000

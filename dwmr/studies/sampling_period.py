@@ -182,7 +182,8 @@ def read_rows(path: Path) -> list[dict]:
         r["member"] = int(r["member"]) if r.get("member") not in (None, "") else 0
         r["versions"] = r.get("versions") or ""
         for key in ("max_position_error_true", "final_position_error_true", "settling_time_s",
-                    "max_position_error_after_transient", "effort", "sat_time_s", "max_model_step_error"):
+                    "max_position_error_after_transient", "effort", "sat_time_s", "max_model_step_error",
+                    *ERRORS_SPLIT):
             r[key] = float(r[key]) if r.get(key) not in (None, "", "None") else math.nan
     return rows
 
@@ -286,8 +287,27 @@ def departures(rows: list[dict]) -> str:
                              lambda rs: mm(cell(rs, "max_model_step_error")))
 
 
-def best_designs(rows: list[dict]) -> tuple[str, list[dict]]:
-    """Per (path, T, scenario) on MuJoCo: the best design and gains by median, the runner-up, and
+# true error = odometry's own error + the error the controller sees (dwmr.logs.evaluation.performance)
+ERRORS_SPLIT = ("max_tracking_error_odometry", "max_odometry_error")
+METRIC_NAMES = {"max_position_error_true": "max true position error",
+                "max_tracking_error_odometry": "max tracking error in the odometry frame (odometry pose "
+                                               "against the reference: what the controller controls)"}
+
+
+def errors_split(rows: list[dict]) -> str:
+    """From zero error, MuJoCo, matched gains: each design's true error next to its two parts, the
+    error the controller sees (odometry against the reference) and odometry's own (true against
+    odometry). A part the designs share is the floor that no design can move."""
+    def show(rs: list[dict]) -> str:
+        return " / ".join(mm(cell(rs, metric)) for metric in ("max_position_error_true", *ERRORS_SPLIT))
+
+    return design_path_table(rows, "zero_error", "**errors split, mujoco, matched gains, zero error**: max true "
+                             "position error / max tracking error in the odometry frame (what the controller "
+                             "controls) / max odometry error (true against odometry position) [mm]", show)
+
+
+def best_designs(rows: list[dict], metric: str = "max_position_error_true") -> tuple[str, list[dict]]:
+    """Per (path, T, scenario) on MuJoCo: the best design and gains by median of `metric`, the runner-up, and
     where the two robust exact designs stand against the best baseline. Ratio: the median of the
     design's better of matched and tuned over the best baseline's median (any baseline, matched or
     tuned: the paper's gains are not a fair tuning). A tie: the two cells' ranges overlap
@@ -295,7 +315,7 @@ def best_designs(rows: list[dict]) -> tuple[str, list[dict]]:
     best baseline, are ties (`best_tie`, `exact_robust_tie`, ...; None where there is no pair)."""
     g = groups(rows)
     keys = sorted({(k[4], k[5], k[2]) for k in g if k[3] == "mujoco"})
-    out = ["\n**Best design per (path, T, scenario)**, MuJoCo, max true position error [mm], ranked by the median; "
+    out = [f"\n**Best design per (path, T, scenario)**, MuJoCo, {METRIC_NAMES[metric]} [mm], ranked by the median; "
            "ratio = the median of the design's best of matched and tuned / the best baseline's median; `tie` where "
            "the two ranges overlap (neither is better), `apart` where the difference exceeds both spreads\n",
            "| path | T [s] | scenario | best | 2nd | best vs 2nd | best baseline | exact_robust ratio | "
@@ -305,7 +325,7 @@ def best_designs(rows: list[dict]) -> tuple[str, list[dict]]:
     tie = (lambda flag: "" if flag is None else "tie" if flag else "apart")
     for path, T, scenario in keys:
         scored = sorted(((s, d, gn) for (d, gn, sc, pl, p, t), rs in g.items()
-                         if (p, t, sc, pl) == (path, T, scenario, "mujoco") and (s := cell(rs)) is not None),
+                         if (p, t, sc, pl) == (path, T, scenario, "mujoco") and (s := cell(rs, metric)) is not None),
                         key=lambda x: (x[0].median, x[1], x[2]))
         if not scored:
             continue
@@ -529,7 +549,10 @@ def report(csv_path: Path, name: Callable[[str], Path], formats: tuple[str, ...]
     results.csv alone; name(base) is each file's path."""
     rows = read_rows(csv_path)
     best, _ = best_designs(rows)
-    name("results.md").write_text("# Sampling-period study\n\n" + header(rows) + best + transients(rows)
+    split = ""
+    if any(not math.isnan(r["max_tracking_error_odometry"]) for r in rows):  # a table written before the split has none
+        split = best_designs(rows, "max_tracking_error_odometry")[0] + errors_split(rows)
+    name("results.md").write_text("# Sampling-period study\n\n" + header(rows) + best + split + transients(rows)
                                   + departures(rows) + tables(rows))
     name("headline.md").write_text(headline(rows))
     name("targets.md").write_text(targets_md(rows))
