@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dwmr.model.drive import DriveParams
 from dwmr.model.kinematics import step_exact
 
 FORMAT = "dwmr-odometry-calibration/1"
@@ -152,19 +153,42 @@ def fit(manoeuvres: list[Manoeuvre], odometry: OdometryParams, iterations: int =
     return OdometryParams(*(base * (1 + x)))
 
 
-def write_calibration(path: Path, params: OdometryParams, report: dict | None = None) -> None:
-    """A calibration file: TOML (`.toml`) or JSON (any other suffix); floats round-trip exactly."""
+def write_calibration(path: Path, params: OdometryParams, report: dict | None = None,
+                      drive: DriveParams | None = None) -> None:
+    """A calibration file: TOML (`.toml`) or JSON (any other suffix); floats round-trip exactly.
+    With `drive`, the identified drive (dwmr.model.drive) is its `drive` table."""
     path = Path(path)
     data = {"format": FORMAT, **asdict(params)}
     if path.suffix == ".toml":
         lines = [f'format = "{FORMAT}"'] + [f"{k} = {v!r}" for k, v in asdict(params).items()]
+        if drive is not None:
+            lines += ["", "# the drive identified from setpoint step tests (dwmr.model.drive)", "[drive]"]
+            lines += [f"{k} = {v!r}" for k, v in drive.as_dict().items()]
         path.write_text("# odometry calibration written by dwmr calibrate (UMBmark fit)\n" + "\n".join(lines) + "\n")
     else:
-        path.write_text(json.dumps({**data, "report": report or {}}, indent=2, allow_nan=False) + "\n")
+        extra = {} if drive is None else {"drive": drive.as_dict()}
+        path.write_text(json.dumps({**data, **extra, "report": report or {}}, indent=2, allow_nan=False) + "\n")
 
 
 def read_calibration(path: Path) -> OdometryParams:
-    """Read a calibration file; ValueError with one line naming the file and what is wrong."""
+    """Read a calibration file's odometry; ValueError with one line naming the file and what is wrong."""
+    data, where = _load(path)
+    return OdometryParams.from_mapping({k: v for k, v in data.items() if k not in ("format", "report", "drive")},
+                                       where)
+
+
+def read_drive(path: Path) -> DriveParams | None:
+    """A calibration file's identified drive, or None for a file without a `drive` table (one written
+    before drives were identified); ValueError naming the file and what is wrong."""
+    data, where = _load(path)
+    if "drive" not in data:
+        return None
+    read_calibration(path)  # the rest of the file is checked as well
+    return DriveParams.from_mapping(data["drive"], f"{where}: drive")
+
+
+def _load(path: Path) -> tuple[dict, str]:
+    """The parsed calibration file, and how errors name it."""
     path = Path(path)
     where = f"--calibration {path}"
     try:
@@ -183,4 +207,4 @@ def read_calibration(path: Path) -> OdometryParams:
         raise ValueError(f"{where}: nested too deeply to be a calibration file") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ValueError(f"{where}: not a dwmr odometry calibration (format must be {FORMAT!r})")
-    return OdometryParams.from_mapping({k: v for k, v in data.items() if k not in ("format", "report")}, where)
+    return data, where
