@@ -70,19 +70,30 @@ class ExactPoint:
         self._P = (reference.poses[:, :2] + b * np.column_stack([np.cos(th), np.sin(th)])).tolist()
         self._last = reference.last
 
+    def target(self, k: int, x1: float, x2: float, th: float) -> tuple[float, float, float, float]:
+        """The point's error (ex, ey) at k and the move P_target - p it needs (world frame)."""
+        b, z = self.b, self.z
+        (pdx, pdy), (nx, ny) = self._P[k], self._P[k + 1]
+        ex, ey = x1 + b * math.cos(th) - pdx, x2 + b * math.sin(th) - pdy
+        return ex, ey, nx + z * ex - x1, ny + z * ey - x2
+
     def act(self, k: int, pose: np.ndarray) -> Action:
         check_k(k, self._last)
         x1, x2, th = read_pose(k, pose)
-        b, T, z = self.b, self.T, self.z
-        c, s = math.cos(th), math.sin(th)
-        (pdx, pdy), (nx, ny) = self._P[k], self._P[k + 1]
-        ex, ey = x1 + b * c - pdx, x2 + b * s - pdy
-        gx, gy = nx + z * ex - x1, ny + z * ey - x2  # the move P_target - p, world frame
-        dx, dy = c * gx + s * gy, -s * gx + c * gy
-        phi = math.atan2(dy, b + dx)
-        u2 = 2.0 * phi / T
-        two_psi = 2.0 * float(psi(u2, T))
-        if two_psi <= 0.0:
-            raise ControlFailure(k, f"the point's target lies straight behind the robot (phi = {phi:.6g} rad): psi(u2) = 0")
-        u1 = (dx * math.cos(phi) + dy * math.sin(phi) - b * math.cos(phi)) / two_psi
+        ex, ey, gx, gy = self.target(k, x1, x2, th)
+        u1, u2 = point_inputs(k, gx, gy, th, self.b, self.T)
         return Action(u1=u1, u2=u2, columns={"eP1": ex, "eP2": ey})
+
+
+def point_inputs(k: int, gx: float, gy: float, th: float, b: float, T: float) -> tuple[float, float]:
+    """The held (u1, u2) that move the point b ahead of the axle by (gx, gy) (world frame) under
+    eq. 6, from heading th: the closed form of the module docstring."""
+    c, s = math.cos(th), math.sin(th)
+    dx, dy = c * gx + s * gy, -s * gx + c * gy
+    phi = math.atan2(dy, b + dx)
+    u2 = 2.0 * phi / T
+    two_psi = 2.0 * float(psi(u2, T))
+    if two_psi <= 0.0:
+        raise ControlFailure(k, f"the point's target lies straight behind the robot (phi = {phi:.6g} rad): psi(u2) = 0")
+    u1 = (dx * math.cos(phi) + dy * math.sin(phi) - b * math.cos(phi)) / two_psi
+    return u1, u2

@@ -15,6 +15,8 @@ OPTIONS = {
         ('origin', 'pole_map', 'combine', 'rho', 'delta', 'lambda_e2', 'lambda_e1', 'lambda_et1', 'z_e2', 'z_e1'),
     'dwmr.controllers.point:ExactPoint':
         ('b', 'lam'),
+    'dwmr.controllers.drive_point:ExactDrive':
+        ('b', 'lam', 'drive'),
     'dwmr.controllers.pure_pursuit:PurePursuit':
         ('k', 'Lfc', 'k_s', 'feedforward'),
     'dwmr.controllers.rear_wheel:RearWheelFeedback':

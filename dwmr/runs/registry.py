@@ -244,6 +244,8 @@ CONTROLLERS.add("exact_robust", "dwmr.controllers.robust:ExactRobust",
                 "laws w and w~ about a moving origin, poles from continuous rates, blended")
 CONTROLLERS.add("exact_point", "dwmr.controllers.point:ExactPoint",
                 "exact-discrete tracking of a point ahead of the axle, solved per sample")
+CONTROLLERS.add("exact_drive", "dwmr.controllers.drive_point:ExactDrive",
+                "exact_point on the model with the identified drive (wheels ramp at the voltage limit)")
 CONTROLLERS.add("pure_pursuit", "dwmr.controllers.pure_pursuit:PurePursuit",
                 "pure pursuit (Coulter 1992), look-ahead k v + Lfc, path follower")
 CONTROLLERS.add("rear_wheel", "dwmr.controllers.rear_wheel:RearWheelFeedback",
