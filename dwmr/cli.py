@@ -84,7 +84,8 @@ def parser() -> argparse.ArgumentParser:
                    help="use Section 5.2's gains as printed (unsigned; they violate Assumption 4.1)")
     r.add_argument("--calibration", type=Path, default=None, metavar="FILE",
                    help="a calibration file written by `dwmr calibrate`: the MuJoCo robot's wheel radii and "
-                        "separation for its setpoints and odometry (the controller's own model is untouched)")
+                        "separation for its setpoints and odometry, and its identified drive for a controller "
+                        "that models the drive (exact_drive's option drive); other controllers' models are untouched")
     r.add_argument("--out", default=None,
                    help="run directory: a new name, an empty folder or an earlier run directory, replaced "
                         "when this run is complete (default: a new folder "

@@ -42,7 +42,7 @@ from pathlib import Path
 import argparse
 
 from dwmr.runs.options import assign, merge
-from dwmr.runs.registry import PLANTS, absolute
+from dwmr.runs.registry import CONTROLLERS, PLANTS, absolute
 from dwmr.validation import shown
 
 
@@ -145,9 +145,16 @@ def spec_from_arguments(args: argparse.Namespace) -> RunSpec:
         if given:
             fields[name] = merge(fields.get(name) or {}, given)
     if args.calibration is not None:
-        from dwmr.model.calibration import read_calibration
+        from dwmr.model.calibration import read_calibration, read_drive
 
         fields["calibration"] = read_calibration(args.calibration).as_dict()
+        drive = read_drive(args.calibration)
+        # the identified drive goes to a controller that models it (takes a `drive` option);
+        # one given as a controller option is the user's choice and stays
+        controller = fields.get("controller", "exact")
+        options = fields.get("controller_options") or {}
+        if drive is not None and "drive" in (CONTROLLERS.options(controller) or {}) and "drive" not in options:
+            fields["controller_options"] = {**options, "drive": drive.as_dict()}
     plant = fields.get("plant", "mujoco")
     if args.fault and "faults" not in (PLANTS.options(plant) or {"faults": None}):
         raise ValueError(f"--fault: faults are options of the MuJoCo plant, not of --plant {plant}")

@@ -8,7 +8,9 @@ end-point error is the true position minus the odometry's (the last sample, robo
 `dwmr.model.calibration.fit` turns the errors into the effective right and left radii and separation;
 the robot then drives again with the fitted odometry and the remaining error is fitted, until the
 update is below `tol` (relative) or after `rounds` rounds. The last round's runs, with the final
-values, give the "after" errors of the report.
+values, give the "after" errors of the report. Then the drive is identified from setpoint step
+tests on the same robot with the fitted odometry (dwmr.studies.drive_steps, dwmr.model.drive): the
+calibration file's `drive` table, which a drive-aware controller (`exact_drive`) reads.
 
 Every run is a run directory under OUT/runs (the sweep runner: parallel, resumable; Ctrl-C keeps
 the finished runs and the same command resumes); OUT (a study folder: new, empty or an earlier
@@ -163,6 +165,20 @@ def report(history: list[Round], faults: dict, settings: dict) -> dict:
     }
 
 
+def drive_report(fitted, measured) -> dict:
+    """The identified drive, its standard errors, and each step test's net lags, measured and predicted."""
+    from dwmr.studies.drive_steps import lag_ms
+
+    steps = []
+    for m in measured:
+        lag, predicted = lag_ms(fitted.params, m)
+        steps.append({"from": list(m.base), "to": list(m.step), "saturated_fraction": m.saturated,
+                      "net_lag_ms": [None if x != x else x for x in lag],
+                      "predicted_lag_ms": [None if x != x else x for x in predicted]})
+    return {"params": fitted.params.as_dict(), "sigma": fitted.sigma, "rms_travel_residual_m": fitted.rms,
+            "steps": steps}
+
+
 def markdown(rep: dict) -> str:
     lines = ["# Odometry calibration (UMBmark)", "",
              f"Faults: {json.dumps(rep['faults'], sort_keys=True)}; {rep['rounds']} rounds "
@@ -174,6 +190,21 @@ def markdown(rep: dict) -> str:
     lines += ["", "| manoeuvre | max end-point error before | after |", "|---|---|---|"]
     for path, before in rep["max_end_error_before_m"].items():
         lines.append(f"| {path} | {1000 * before:.3g} mm | {1000 * rep['max_end_error_after_m'][path]:.3g} mm |")
+    drive = rep.get("drive")
+    if drive:
+        lines += ["", "## Drive (setpoint step tests)", "",
+                  "| field | identified | 1-sigma |", "|---|---|---|"]
+        lines += [f"| {k} | {v:.6g} | {drive['sigma'][k]:.2g} |" for k, v in drive["params"].items()]
+        lines += ["", f"rms travel residual {1e6 * drive['rms_travel_residual_m']:.3g} um.", "",
+                  "| step (u1, u2) | at the voltage limit | net lag right, left: measured | predicted |",
+                  "|---|---|---|---|"]
+
+        def ms(xs):
+            return ", ".join("-" if x is None else f"{x:.1f}" for x in xs) + " ms"
+
+        for st in drive["steps"]:
+            lines.append(f"| {tuple(st['from'])} -> {tuple(st['to'])} | {100 * st['saturated_fraction']:.1f} % | "
+                         f"{ms(st['net_lag_ms'])} | {ms(st['predicted_lag_ms'])} |")
     return "\n".join(lines) + "\n"
 
 
@@ -216,6 +247,9 @@ def main(argv: list[str] | None = None) -> int:
         out = study_folder(args.out, "dwmr calibrate")  # new, empty, or an earlier calibration's: resumed
         [history] = calibrate([faults], out, args.side, args.runs, args.T, args.controller, args.rounds, tol,
                               args.workers, progress=sys.stderr.isatty())
+        from dwmr.studies.drive_steps import identify
+
+        drive, measured = identify(faults, history[-1].fitted.inner_loop_options())
     except ValueError as exc:
         print(f"dwmr calibrate: error: {exc}", file=sys.stderr)
         return 2
@@ -228,7 +262,8 @@ def main(argv: list[str] | None = None) -> int:
         return 128 + stop.signum
     settings = {"side_m": args.side, "runs": args.runs, "T": args.T, "controller": args.controller, "tol": tol}
     rep = report(history, faults, settings)
-    write_calibration(out / "calibration.toml", history[-1].fitted)
+    rep["drive"] = drive_report(drive, measured)
+    write_calibration(out / "calibration.toml", history[-1].fitted, drive=drive.params)
     (out / "report.json").write_text(json.dumps(rep, indent=2, allow_nan=False) + "\n")
     (out / "report.md").write_text(markdown(rep))
     print(markdown(rep))
