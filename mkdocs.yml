@@ -57,6 +57,7 @@ nav:
   - The prototype:
       - The MuJoCo prototype: prototype.md
       - The model folder: model.md
+      - The drive and exact_drive: drive.md
   - The paper:
       - Reading the paper into code: paper/reading.md
       - Errata: paper/errata.md
