@@ -28,9 +28,19 @@ def test_a_step_ramps_to_the_setpoint_and_the_ideal_drive_is_eq6():
     assert v[-1] == pytest.approx(0.3, abs=1e-12) and np.all(np.diff(v) >= -1e-12)  # there, monotonically
     # it starts at the full-voltage rate of the common mode, a_c (1 - v/v0 - f): the first ms's mean speed
     assert (v[0] - 0.1) / 0.5e-3 == pytest.approx(p.accel_common * (1 - 0.1 / p.no_load_speed - p.friction), rel=1e-2)
-    # the lost travel of a ramp at about constant rate a is D^2 / (2 a): far below a first-order lag's tau D
+    # the lost travel of a ramp at about constant rate a is D^2 / (2 a), less the lead (lead band for a
+    # step far beyond the band): far below a first-order lag's tau D
     lost = 0.3 * 0.5 - s[-1, 0]
-    assert lost == pytest.approx(0.2 ** 2 / (2 * p.accel_common * (1 - 0.2 / p.no_load_speed - p.friction)), rel=0.1)
+    a = p.accel_common * (1 - 0.2 / p.no_load_speed - p.friction)
+    assert lost == pytest.approx(0.2 ** 2 / (2 * a) - p.lead * p.band, rel=0.1)
+    # a step of one wheel within the band: its lead band tanh(D / band), less the ramp's D^2 / (2 a)
+    # with the other wheel held (the harmonic mean of the modes)
+    D = p.band / 2
+    small = travel(p, (0.1, 0.1), (0.1 + D, 0.1), np.array([0.5]))[0]
+    a1 = 2 * p.accel_common * p.accel_differential / (p.accel_common + p.accel_differential) * (
+        1 - 0.1 / p.no_load_speed - p.friction)
+    assert small[0] - (0.1 + D) * 0.5 == pytest.approx(p.lead * p.band * math.tanh(0.5) - D ** 2 / (2 * a1), rel=1e-2)
+    assert small[1] == pytest.approx(0.1 * 0.5, abs=1e-15)
     pose = (0.3, -0.2, 0.7)
     end, v_end = hold_pose(pose, (0.0, 0.4), (0.25, 0.6), 0.5, DriveParams.instantaneous(), L)
     assert np.array(end) == pytest.approx(step_exact(np.array(pose), np.array([0.25, 0.6]), 0.5), abs=1e-15)
@@ -41,6 +51,7 @@ def test_a_step_ramps_to_the_setpoint_and_the_ideal_drive_is_eq6():
     ({"accel_common": -1.0}, "accel_common"), ({"accel_common": math.nan}, "accel_common"),
     ({"accel_common": math.inf}, "both finite or both inf"), ({"friction": 1.0}, "friction"),
     ({"no_load_speed": 0}, "no_load_speed"), ({"bogus": 1.0}, "bogus"), ({"friction": True}, "friction"),
+    ({"lead": 0.5}, "lead"), ({"band": -0.01}, "band"),
 ])
 def test_bad_drive_fields_are_named(bad, why):
     with pytest.raises(ValueError, match=why):
@@ -143,21 +154,22 @@ def test_the_defaults_are_what_identification_gives_on_the_nominal_robot(identif
         assert abs(getattr(default, f.name) - value) <= 3 * sigma + rounding, f.name
 
 
-def replay(u_before, u_step, T: float = 1.0):
-    """The MuJoCo robot settled at u_before, then one hold of u_step: (start pose, end pose)."""
+def replay(u_before, u_step, frame: str, T: float = 1.0):
+    """The MuJoCo robot settled at u_before, then one hold of u_step: (start pose, end pose), the
+    true poses or the odometry's (frame "true" or "measured")."""
     from dwmr.plants.prototype.plant import MujocoPlant
 
     plant = MujocoPlant(T)
     plant.reset(np.zeros(3))
     for _ in range(math.ceil(2.0 / T)):
         h = plant.hold(*u_before)
-    start = h.true.copy()
-    return start, plant.hold(*u_step).true
+    start = getattr(h, frame).copy()
+    return start, getattr(plant.hold(*u_step), frame)
 
 
-def check_prediction(params: DriveParams, u_before, u_step, T: float = 1.0) -> tuple[float, float]:
+def check_prediction(params: DriveParams, u_before, u_step, frame: str = "true", T: float = 1.0) -> tuple[float, float]:
     """(the hold's departure from eq. 6, the drive model's miss), m."""
-    start, end = replay(u_before, u_step, T)
+    start, end = replay(u_before, u_step, frame, T)
     eq6 = step_exact(start, np.asarray(u_step, dtype=float), T)
     predicted, _ = hold_pose(start, setpoints(*u_before, L), u_step, T, params, L)
     return float(np.hypot(*(end[:2] - eq6[:2]))), float(np.hypot(*(end[:2] - np.array(predicted[:2]))))
@@ -165,14 +177,15 @@ def check_prediction(params: DriveParams, u_before, u_step, T: float = 1.0) -> t
 
 @pytest.mark.slow
 @pytest.mark.parametrize("u_before, u_step", [((0.15, 0.2), (0.3, -0.2)), ((0.35, 0.0), (0.2, 0.4)),
-                                              ((0.0, 0.0), (0.25, 0.3))])
+                                              ((0.0, 0.0), (0.25, 0.3)), ((0.2, 0.0), (0.3, 0.0))])
 def test_the_identified_drive_predicts_held_steps_it_was_not_fitted_to(identified, u_before, u_step):
+    """In the odometry's frame, the wheels' own travel: the drive's business. On the floor the rolling
+    radius's difference from the nominal adds about 0.07 % of the distance (the odometry calibration's
+    business), a third of a millimetre over these holds."""
     fitted, _ = identified
-    departure, miss = check_prediction(fitted.params, u_before, u_step)
+    departure, miss = check_prediction(fitted.params, u_before, u_step, "measured")
     assert departure > 1e-3  # a step the exact model misses by millimetres
-    # the model leaves the PI's unsaturated tail out (docs: The drive): on a step of one wheel up and
-    # the other down that is up to a sixth of the departure; the worst figure-eight hold is held to a tenth
-    assert miss <= 0.15 * departure
+    assert miss <= 0.1 * departure
 
 
 @pytest.mark.slow

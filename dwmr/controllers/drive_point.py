@@ -16,8 +16,10 @@ solution (the answer when the wheels are already on the setpoint and the drive i
 Jacobian by forward differences of the model (step H_INPUT): the point's position at k + 1 is
 within TOL_M of its target, or the sample is a ControlFailure saying why (no convergence in
 MAX_ITERATIONS; a singular Jacobian: a target so far that a wheel would ramp at the voltage limit
-for the whole hold whatever its setpoint, as from rest at T = 0.05 s with the point 5 cm off). The point's position at k + 1 is C^1 in the inputs (a ramp's
-lost travel grows as the square of the step), so Newton converges fast: typically 2-4 iterations.
+for the whole hold whatever its setpoint, as from rest at T = 0.05 s with the point 5 cm off).
+The point's position at k + 1 is continuous and piecewise smooth in the inputs (a ramp's lost
+travel grows as the square of the step, the lead is smooth), so Newton converges in a few
+iterations (the `iterations` column).
 
 With an instantaneous drive (`drive=DriveParams.instantaneous()`, infinite accelerations) the model
 is eq. 6 and the closed-form start is the solution: the design is exact_point's, to round-off (no

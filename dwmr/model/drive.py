@@ -6,10 +6,11 @@ The prototype's inner loop (a per-wheel PI on wheel speed with back-EMF and fric
 dwmr.studies.drive_steps): a setpoint step of more than a few hundredths of a m/s saturates the
 voltage, and the wheel accelerates at what the full battery voltage gives, against back-EMF and
 friction, until it is close to the setpoint; then the PI closes the rest in a few ms, and its
-integrator repays the angle lost in that unsaturated part (an unsaturated step leaves no net lag:
-the integral of the speed error is the wheel's angle lag, which an integrator drives to zero). The
-angle lost while the voltage was saturated is never repaid: the anti-windup (conditional
-integration) stops the integrator there.
+integrator repays the angle lost in that unsaturated part: it drives the integral of the error of
+the speed *estimate* to zero, and the estimate (a count difference over 5 ms) lags the wheel, so an
+unsaturated step even ends with the wheel a few ms of the step ahead. The angle lost while the
+voltage was saturated is never repaid: the anti-windup (conditional integration) stops the
+integrator there.
 
 The model is that: each wheel's rim speed v_i (r omega_i, m/s) moves towards its setpoint v*_i at
 the rate of the full voltage until it reaches it, then stays on it. With the voltage at
@@ -27,17 +28,21 @@ u2), so the rim accelerations are, with a_c, a_d the full-voltage accelerations 
     one moving, other held:    dv_i/dt = 2 a_c a_d / (a_c + a_d) d_i
 
 (the PI holds the wheel that has arrived, so the moving one drives the chassis through the
-diagonal of the inverse of the two-wheel inertia: the harmonic mean of the modes). A plain
-first-order lag overstates a small step (it lags by its time constant whatever the step, while the
-PI repays unsaturated steps); here the net lag of a step of size D is D / (2 a) for the part of it
-made at the voltage limit: quadratic in D, so small steps leave almost none.
+diagonal of the inverse of the two-wheel inertia: the harmonic mean of the modes). On top of the
+ramp each wheel leads by lead band tanh(D / band) on its step D (counted at the step's start): the
+unsaturated steps' lead, lead D, which a saturated one keeps only up to lead band. A plain first-order lag
+overstates a small step (it lags by its time constant whatever the step, while the PI repays
+unsaturated steps); here the net lag of a step of size D is about D^2 / (2 a) - lead band
+tanh(D / band): quadratic at the voltage limit, a small lead below it.
+
 
 The rate is evaluated every SEGMENT (the inner loop's 1 ms tick) and held over it: the rim speed
 ramps exactly within a segment, the rate changes by segment / (v_0 / a), about 0.2 % of itself, a
 segment. The pose follows the wheels' travel segment by segment as arcs (the odometry's formula),
 then, once both wheels are on their setpoints, the exact arc of eq. 6 for the rest of the hold. With
-infinite accelerations (`DriveParams.instantaneous()`) the wheels are on their setpoints from the
-start and `hold_pose` is eq. 6 itself.
+infinite accelerations (`DriveParams.instantaneous()`, no lead) the wheels are on their setpoints
+from the start and `hold_pose` is eq. 6 itself. The pose is continuous and piecewise smooth in the
+setpoint (a wheel's arrival within a tick is a smooth function of it; the lead is smooth).
 
 Pure maths: no MuJoCo here; the step tests that identify the parameters are dwmr.studies.drive_steps.
 """
@@ -63,12 +68,18 @@ class DriveParams:
     accel_differential: of the differential mode, m/s^2. Both inf: an instantaneous drive.
     no_load_speed: rim speed at which the back-EMF takes the full voltage, m/s.
     friction: the fraction of the full voltage that friction takes, [0, 1).
+    lead, band: the PI's lead on a step D of a wheel, lead band tanh(D / band), m: how far the
+        wheel ends ahead of its setpoint's travel, lead D after a step the voltage limit does not
+        cut short (its integrator acts on a speed estimate that lags the wheel, module docstring),
+        at most lead band after one it does. s and m/s.
     """
 
-    accel_common: float = 3.852
-    accel_differential: float = 2.482
-    no_load_speed: float = 1.424
-    friction: float = 0.0357
+    accel_common: float = 3.702
+    accel_differential: float = 2.423
+    no_load_speed: float = 1.463
+    friction: float = 0.03591
+    lead: float = 0.004972
+    band: float = 0.02028
 
     def __post_init__(self) -> None:
         for name in ("accel_common", "accel_differential", "no_load_speed"):
@@ -83,11 +94,16 @@ class DriveParams:
         if isinstance(f, bool) or not isinstance(f, (int, float, np.floating)) or not 0 <= f < 1:
             raise ValueError(f"drive friction must be a number in [0, 1) (of the full voltage), got {f!r}")
         object.__setattr__(self, "friction", float(f))
+        for name, lo, hi, unit in (("lead", -0.1, 0.1, "s"), ("band", 0.0, 1.0, "m/s")):
+            w = getattr(self, name)
+            if isinstance(w, bool) or not isinstance(w, (int, float, np.floating)) or not lo <= w <= hi:
+                raise ValueError(f"drive {name} must be a number in [{lo:g}, {hi:g}] {unit}, got {w!r}")
+            object.__setattr__(self, name, float(w))
 
     @classmethod
     def instantaneous(cls) -> DriveParams:
         """Wheels that take their setpoint at once: the exact model's assumption."""
-        return cls(math.inf, math.inf)
+        return cls(math.inf, math.inf, lead=0.0, band=0.0)
 
     @property
     def is_instantaneous(self) -> bool:
@@ -168,22 +184,31 @@ def ramps(p: DriveParams, v0: Sequence[float], target: Sequence[float],
         t += h
 
 
-def piece_travel(p: DriveParams, v: Sequence[float], a: Sequence[float], h: float) -> np.ndarray:
+def piece_travel(v: Sequence[float], a: Sequence[float], h: float) -> np.ndarray:
     """The rim travel (right, left) of a piece of `ramps` after h of it."""
     return np.array([v[0] * h + 0.5 * a[0] * h * h, v[1] * h + 0.5 * a[1] * h * h])
+
+
+def lead_travel(p: DriveParams, v0: Sequence[float], target: Sequence[float]) -> tuple[float, float]:
+    """Each wheel's lead (m) on its step D from v0 to target: lead band tanh(D / band), lead D for a
+    step well within the band, lead band for one well beyond it (none for an instantaneous drive or
+    a band of 0). Counted at the step's start."""
+    if p.is_instantaneous or p.band == 0.0:
+        return 0.0, 0.0
+    return tuple(p.lead * p.band * math.tanh((float(target[i]) - float(v0[i])) / p.band) for i in range(2))
 
 
 def travel(p: DriveParams, v0: Sequence[float], target: Sequence[float], times: np.ndarray) -> np.ndarray:
     """Each wheel's rim travel (m) from time 0 to each of `times` (ascending, >= 0): (n, 2)."""
     times = np.asarray(times, dtype=float)
     out = np.empty((len(times), 2))
-    t0, s = 0.0, np.zeros(2)
+    t0, s = 0.0, np.array(lead_travel(p, v0, target))
     j = 0
     for h, v, a in ramps(p, v0, target, float(times[-1]) if len(times) else 0.0):
         while j < len(times) and times[j] <= t0 + h:
-            out[j] = s + piece_travel(p, v, a, times[j] - t0)
+            out[j] = s + piece_travel(v, a, times[j] - t0)
             j += 1
-        s = s + piece_travel(p, v, a, h)
+        s = s + piece_travel(v, a, h)
         t0 += h
     out[j:] = s + np.asarray(target, dtype=float) * (times[j:, None] - t0)
     return out
@@ -206,29 +231,30 @@ def hold_pose(pose: Sequence[float], v0: Sequence[float], u: Sequence[float], T:
     t = 0.0
     v = (float(v0[0]), float(v0[1]))
     end = target
-    for h, (vr, vl), (ar, al) in ramps(p, v, target, T):
-        sr, sl = piece_travel(p, (vr, vl), (ar, al), h).tolist()
+
+    def arc(sr: float, sl: float) -> None:
+        nonlocal x, y, th
         ds, dth = 0.5 * (sr + sl), (sr - sl) / (2.0 * l)
         half = 0.5 * dth
         chord = ds * (math.sin(half) / half if half else 1.0)
         x += chord * math.cos(th + half)
         y += chord * math.sin(th + half)
         th += dth
+
+    lead = lead_travel(p, v, target)
+    if lead != (0.0, 0.0):
+        arc(*lead)
+    for h, (vr, vl), (ar, al) in ramps(p, v, target, T):
+        arc(*piece_travel((vr, vl), (ar, al), h).tolist())
         t += h
         end = (vr + ar * h, vl + al * h)
     rest = T - t
-    if rest > 0.0:
+    if rest > 0.0:  # eq. 6 over the rest (all of T with no ramp: term for term as exact_point inverts it)
         u1, u2 = float(u[0]), float(u[1])
-        if t == 0.0:  # the whole hold on the setpoint: eq. 6 as exact_point inverts it, term for term
-            two = 2.0 * float(psi(u2, T))
-            x += two * u1 * math.cos(th + 0.5 * T * u2)
-            y += two * u1 * math.sin(th + 0.5 * T * u2)
-            th += T * u2
-        else:
-            two = 2.0 * float(psi(u2, rest))
-            x += two * u1 * math.cos(th + 0.5 * rest * u2)
-            y += two * u1 * math.sin(th + 0.5 * rest * u2)
-            th += rest * u2
+        two = 2.0 * float(psi(u2, rest))
+        x += two * u1 * math.cos(th + 0.5 * rest * u2)
+        y += two * u1 * math.sin(th + 0.5 * rest * u2)
+        th += rest * u2
         end = target
     return (x, y, th), end
 
@@ -244,39 +270,54 @@ class StepTest:
     measured: np.ndarray
 
 
+# steps smaller than this weigh as this in the fit: one encoder count (14 um of rim) is 0.7 ms of it
+LAG_FLOOR = 0.02  # m/s
+
+
 def residuals(p: DriveParams, tests: Sequence[StepTest]) -> np.ndarray:
-    """Predicted minus measured rim travel of every test and sample, stacked, m."""
-    return np.concatenate([(travel(p, t.start, t.target, t.times) - t.measured).ravel() for t in tests])
+    """Predicted minus measured rim travel of every test and sample over the test's largest wheel
+    step (at least LAG_FLOOR), stacked: lags in s, so that small steps weigh as much as large ones."""
+    return np.concatenate([((travel(p, t.start, t.target, t.times) - t.measured)
+                            / max(LAG_FLOOR, float(np.max(np.abs(np.subtract(t.target, t.start)))))).ravel()
+                           for t in tests])
 
 
 @dataclass(frozen=True)
 class DriveFit:
     """An identified drive, the 1-sigma standard error of each field (from the residuals and the
-    Jacobian at the optimum), and the rms residual of the fit, m."""
+    Jacobian at the optimum), and the rms residual of the fit as a lag, s (`residuals`)."""
 
     params: DriveParams
     sigma: dict
     rms: float
 
 
-def fit(tests: Sequence[StepTest], start: DriveParams = DriveParams()) -> DriveFit:
-    """The drive that best predicts the step tests' travel (least squares on the four fields;
-    the accelerations and the no-load speed in logarithms, so they stay > 0). ValueError when the
-    fit does not converge."""
+# where the fit starts: a lab's first guess, not the defaults (a test checks that the fit from here
+# gives them): equal modes of 3 m/s^2, a 1.5 m/s no-load speed, 5 % friction, a 3 ms lead on 0.02 m/s
+# (a band of 0 would be a stationary point: the band acts through its square)
+FIT_START = DriveParams(3.0, 3.0, 1.5, 0.05, 0.003, 0.02)
+
+
+def fit(tests: Sequence[StepTest], start: DriveParams = FIT_START) -> DriveFit:
+    """The drive that best predicts the step tests' travel (least squares on the six fields; the
+    accelerations and the no-load speed in logarithms, so they stay > 0). ValueError when the fit
+    does not converge."""
     from scipy.optimize import least_squares
 
     if not tests:
         raise ValueError("drive identification needs at least one step test")
     if start.is_instantaneous:
-        start = DriveParams()
+        start = FIT_START
 
     def unpack(x: np.ndarray) -> DriveParams:
-        return DriveParams(math.exp(x[0]), math.exp(x[1]), math.exp(x[2]), min(max(x[3], 0.0), 0.999))
+        return DriveParams(math.exp(x[0]), math.exp(x[1]), math.exp(x[2]), min(max(x[3], 0.0), 0.999),
+                           min(max(x[4], -0.1), 0.1), min(max(x[5], 0.0), 1.0))
 
     x0 = np.array([math.log(start.accel_common), math.log(start.accel_differential),
-                   math.log(start.no_load_speed), start.friction])
-    sol = least_squares(lambda x: residuals(unpack(x), tests), x0, x_scale=np.array([0.1, 0.1, 0.1, 0.01]),
-                        bounds=([-np.inf] * 3 + [0.0], [np.inf] * 3 + [0.999]), xtol=1e-12, ftol=1e-12)
+                   math.log(start.no_load_speed), start.friction, start.lead, start.band])
+    sol = least_squares(lambda x: residuals(unpack(x), tests), x0, x_scale=np.array([0.1, 0.1, 0.1, 0.01, 0.001, 0.01]),
+                        bounds=([-np.inf] * 3 + [0.0, -0.1, 0.0], [np.inf] * 3 + [0.999, 0.1, 1.0]), xtol=1e-12, ftol=1e-12,
+                        max_nfev=2000)
     if not sol.success:
         raise ValueError(f"drive identification did not converge: {sol.message}")
     params = unpack(sol.x)

@@ -175,7 +175,7 @@ def drive_report(fitted, measured) -> dict:
         steps.append({"from": list(m.base), "to": list(m.step), "saturated_fraction": m.saturated,
                       "net_lag_ms": [None if x != x else x for x in lag],
                       "predicted_lag_ms": [None if x != x else x for x in predicted]})
-    return {"params": fitted.params.as_dict(), "sigma": fitted.sigma, "rms_travel_residual_m": fitted.rms,
+    return {"params": fitted.params.as_dict(), "sigma": fitted.sigma, "rms_lag_residual_s": fitted.rms,
             "steps": steps}
 
 
@@ -195,7 +195,7 @@ def markdown(rep: dict) -> str:
         lines += ["", "## Drive (setpoint step tests)", "",
                   "| field | identified | 1-sigma |", "|---|---|---|"]
         lines += [f"| {k} | {v:.6g} | {drive['sigma'][k]:.2g} |" for k, v in drive["params"].items()]
-        lines += ["", f"rms travel residual {1e6 * drive['rms_travel_residual_m']:.3g} um.", "",
+        lines += ["", f"rms residual {1e3 * drive['rms_lag_residual_s']:.3g} ms of the step (travel over step size).", "",
                   "| step (u1, u2) | at the voltage limit | net lag right, left: measured | predicted |",
                   "|---|---|---|---|"]
 

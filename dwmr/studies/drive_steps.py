@@ -19,10 +19,12 @@ from dwmr.model.drive import DriveFit, DriveParams, StepTest, fit, setpoints, tr
 
 SETTLE_S = 1.0  # s at the base setpoint before the step: the PI's integrator has settled
 HOLD_S = 0.5  # s logged after the step (the transient is over in < 0.2 s)
-# (base (u1, u2), step to (u1, u2)): m/s, rad/s. Common-mode steps of 0.02 to 0.15 m/s up and
+# (base (u1, u2), step to (u1, u2)): m/s, rad/s. Steps within the PI's proportional band (0.005 and
+# 0.01 m/s, 0.05 and 0.1 rad/s: they set the lead), common-mode steps of 0.02 to 0.15 m/s up and
 # down, differential ones of 0.2 to 1 rad/s, both at once (the figure-eight's worst hold is
 # 0.125 m/s and 0.41 rad/s), from rest and to rest.
 STEPS: tuple[tuple[tuple[float, float], tuple[float, float]], ...] = (
+    ((0.1, 0.0), (0.105, 0.0)), ((0.2, 0.0), (0.19, 0.0)), ((0.1, 0.0), (0.1, 0.05)), ((0.3, 0.1), (0.3, 0.0)),
     ((0.1, 0.0), (0.12, 0.0)), ((0.1, 0.0), (0.15, 0.0)), ((0.1, 0.0), (0.25, 0.0)),
     ((0.12, 0.0), (0.1, 0.0)), ((0.25, 0.0), (0.1, 0.0)), ((0.2, 0.0), (0.05, 0.0)),
     ((0.0, 0.0), (0.1, 0.0)), ((0.1, 0.0), (0.0, 0.0)),
