@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from dwmr.studies.calibrate import calibrate, main as calibrate_main
-from dwmr.model.calibration import read_calibration
+from dwmr.model.calibration import read_calibration, read_drive
+from dwmr.studies.drive_steps import STEPS
 from dwmr.cli import main as dwmr_main
 from dwmr.runs.spec import RunSpec, simulate
 
@@ -70,6 +71,9 @@ def test_dwmr_calibrate_writes_a_calibration_that_dwmr_run_reads(tmp_path, capsy
                            "--out", str(out)]) == 0
     report = json.loads((out / "report.json").read_text())
     assert report["fitted"] == read_calibration(out / "calibration.toml").as_dict()
+    # the drive identified on the same robot is the file's [drive] table, with the report's step lags
+    assert report["drive"]["params"] == read_drive(out / "calibration.toml").as_dict()
+    assert len(report["drive"]["steps"]) == len(STEPS) and "## Drive" in (out / "report.md").read_text()
     # the fitted separation carries the 1 % fault (and the contact's small effective offset)
     assert abs(report["fitted"]["wheel_separation"] / 0.288 / 1.01 - 1) < 1e-3
     assert report["max_end_error_after_m"]["umbmark_ccw"] < 0.1 * report["max_end_error_before_m"]["umbmark_ccw"]
