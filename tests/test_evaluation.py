@@ -66,6 +66,27 @@ def test_arc_distance_matches_a_dense_sampling_of_the_arc():
     np.testing.assert_allclose(arc_distance(p, pose, u, T), brute, atol=spacing, rtol=0)
 
 
+def test_arcs_measured_once_are_the_arcs_measured_per_point_bit_for_bit():
+    """Arcs computes each arc's end, chord and centre once: points measured against arcs picked by
+    index get exactly what arc_distance gives on the arcs gathered per point, and the all-curved
+    and all-straight shortcuts exactly what the mixed formula gives."""
+    from dwmr.logs.evaluation import Arcs, arc_distance
+
+    rng = np.random.default_rng(5)
+    n, T = 30, 0.5
+    pose = rng.uniform([-1, -1, -np.pi], [1, 1, np.pi], (n, 3))
+    u = np.column_stack([rng.uniform(0, 1, n), rng.uniform(-4, 4, n)])
+    u[::3, 1] = 0.0  # straight arcs among the curved
+    arcs = Arcs(pose, u, T)
+    j = rng.integers(0, n, 600)
+    p = pose[j, :2] + rng.uniform(-0.5, 0.5, (len(j), 2))
+    mixed = arcs.distance(p, j)
+    np.testing.assert_array_equal(mixed, arc_distance(p, pose[j], u[j], T))
+    for subset in (u[j, 1] != 0, u[j, 1] == 0):
+        assert 0 < subset.sum() < len(j)
+        np.testing.assert_array_equal(arcs.distance(p[subset], j[subset]), mixed[subset])
+
+
 def test_a_dense_trace_on_the_path_is_at_zero_deviation():
     """A 1 kHz trace lying on the reference's arcs is on the path, wherever it falls between their points."""
     from dwmr.model.kinematics import step_exact

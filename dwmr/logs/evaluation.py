@@ -60,24 +60,50 @@ def arc_distance(p: np.ndarray, pose: np.ndarray, u: np.ndarray, T: float) -> np
     turn of 4e-8 rad the arc is taken as its chord: the sagitta (< 5e-9 L) is then smaller than the
     round-off of a centre 1 / turn lengths away.
     """
-    start, theta, u1, u2 = pose[:, :2], pose[:, 2], u[:, 0], u[:, 1]
-    end = step_exact(pose, u, T)[:, :2]
-    turn = u2 * T
-    curved = np.abs(turn) > 4e-8
-    # straight: the projection onto the chord, clipped to it
-    ab, ap = end - start, p - start
-    ab2 = np.einsum("ij,ij->i", ab, ab)
-    t = np.clip(np.divide(np.einsum("ij,ij->i", ap, ab), ab2, out=np.zeros_like(ab2), where=ab2 > 0), 0.0, 1.0)
-    straight = np.hypot(*(ap - t[:, None] * ab).T)
-    # curved: the position is c + R (sin phi, -cos phi), phi from theta to theta + turn
-    R = np.divide(u1, u2, out=np.zeros_like(u1), where=curved)
-    c = start + R[:, None] * np.column_stack([-np.sin(theta), np.cos(theta)])
-    q = (p - c) * np.sign(R)[:, None]
-    off_mid = (np.arctan2(q[:, 0], -q[:, 1]) - theta - 0.5 * turn + np.pi) % (2 * np.pi) - np.pi
-    to_circle = np.abs(np.hypot(*(p - c).T) - np.abs(R))
-    to_ends = np.minimum(np.hypot(*(p - start).T), np.hypot(*(p - end).T))
-    on_arc = np.where(np.abs(off_mid) <= 0.5 * np.abs(turn), to_circle, to_ends)
-    return np.where(curved, on_arc, straight)
+    return Arcs(pose, u, T).distance(p, slice(None))
+
+
+class Arcs:
+    """The exact model's arcs from pose[j] under the held u[j] for T, with what `distance` needs of
+    each (its end, chord, centre, radius) computed once: a path's arcs are measured against many
+    points each, and the same operations on the same numbers give the same values."""
+
+    def __init__(self, pose: np.ndarray, u: np.ndarray, T: float) -> None:
+        self.start, self.theta, u1, u2 = pose[:, :2], pose[:, 2], u[:, 0], u[:, 1]
+        self.end = step_exact(pose, u, T)[:, :2]
+        turn = u2 * T
+        self.half_turn = 0.5 * turn
+        self.curved = np.abs(turn) > 4e-8
+        # straight: the chord, on which the projection is clipped
+        self.ab = self.end - self.start
+        self.ab2 = np.einsum("ij,ij->i", self.ab, self.ab)
+        # curved: the position is c + R (sin phi, -cos phi), phi from theta to theta + turn
+        R = np.divide(u1, u2, out=np.zeros_like(u1), where=self.curved)
+        self.c = self.start + R[:, None] * np.column_stack([-np.sin(self.theta), np.cos(self.theta)])
+        self.sign, self.radius = np.sign(R), np.abs(R)
+
+    def distance(self, p: np.ndarray, j: np.ndarray | slice) -> np.ndarray:
+        """Distance from each point p[i] to arc j[i] (`arc_distance`)."""
+        start, curved = self.start[j], self.curved[j]
+        ap = p - start
+        # a path's arcs are mostly all curved (a circle) or all straight (a line): one formula then
+        any_curved = bool(curved.any())
+        if any_curved and curved.all():
+            return self._on_arc(p, j, ap)
+        ab, ab2 = self.ab[j], self.ab2[j]
+        t = np.clip(np.divide(np.einsum("ij,ij->i", ap, ab), ab2, out=np.zeros_like(ab2), where=ab2 > 0), 0.0, 1.0)
+        straight = np.hypot(*(ap - t[:, None] * ab).T)
+        return np.where(curved, self._on_arc(p, j, ap), straight) if any_curved else straight
+
+    def _on_arc(self, p: np.ndarray, j: np.ndarray | slice, ap: np.ndarray) -> np.ndarray:
+        """Distance from each point p[i] to curved arc j[i]; ap = p - its start."""
+        c, half_turn = self.c[j], self.half_turn[j]
+        pc = p - c
+        q = pc * self.sign[j][:, None]
+        off_mid = (np.arctan2(q[:, 0], -q[:, 1]) - self.theta[j] - half_turn + np.pi) % (2 * np.pi) - np.pi
+        to_circle = np.abs(np.hypot(*pc.T) - self.radius[j])
+        to_ends = np.minimum(np.hypot(*ap.T), np.hypot(*(p - self.end[j]).T))
+        return np.where(np.abs(off_mid) <= np.abs(half_turn), to_circle, to_ends)
 
 
 def path_deviation(log: RunLog) -> float:
@@ -105,9 +131,10 @@ def windowed_max_min(p: np.ndarray, k0: np.ndarray, pose: np.ndarray, u: np.ndar
     """max over points i of min over arcs j in [k0[i] - w, k0[i] + w] of arc_distance(p[i], arc j).
 
     Exact (the same value as trying every arc of every window) without trying them all:
-    1. each point's distance to the arcs of its own sample +-1, and to those +-1 around where its
-       along-track offset puts it (a motion behind or ahead of its reference), bounds its
-       minimum from above;
+    1. each point's distance to the arc of its own sample, and to the one where its along-track
+       offset puts it (a motion behind or ahead of its reference), bounds its minimum from above
+       (any arc of its window gives a bound: a tighter one, from more arcs, only spares step 2
+       a few points, at the price of measuring them for every point);
     2. points are taken in decreasing order of that bound, in chunks; a point whose bound is below
        the best minimum found so far cannot raise the maximum and is never examined further;
     3. an examined point skips whole blocks of ~sqrt(w) arcs whose bounding disc is farther than
@@ -116,6 +143,7 @@ def windowed_max_min(p: np.ndarray, k0: np.ndarray, pose: np.ndarray, u: np.ndar
     cost is a few arc distances per point, linear in points and samples.
     """
     n = len(pose)
+    arcs = Arcs(pose, u, T)
     lo, hi = np.maximum(k0 - w, 0), np.minimum(k0 + w, n - 1)
     ub = np.full(len(p), np.inf)
     for a in range(0, len(p), 1 << 15):  # in pieces that stay in the cache: linear in practice too
@@ -123,10 +151,9 @@ def windowed_max_min(p: np.ndarray, k0: np.ndarray, pose: np.ndarray, u: np.ndar
         pp, kp, lp, hp, up = p[part], k0[part], lo[part], hi[part], ub[part]
         lag = _along_track_lag(pp, kp, pose, u, T)
         moved = np.flatnonzero(lag)  # a point without lag has its own sample's arcs already
-        for centre, at in ((kp, slice(None)), (kp[moved] + lag[moved], moved)):
-            for o in (-1, 0, 1):
-                k = np.clip(centre + o, lp[at], hp[at])
-                up[at] = np.minimum(up[at], arc_distance(pp[at], pose[k], u[k], T))
+        up[:] = arcs.distance(pp, kp)
+        k = np.clip(kp[moved] + lag[moved], lp[moved], hp[moved])
+        up[moved] = np.minimum(up[moved], arcs.distance(pp[moved], k))
     B = max(1, int(np.sqrt(2 * w + 1)))  # arcs per block
     centre, radius = _block_discs(pose, u, T, B)
     best = -np.inf
@@ -136,7 +163,7 @@ def windowed_max_min(p: np.ndarray, k0: np.ndarray, pose: np.ndarray, u: np.ndar
         idx = idx[ub[idx] > best]
         if len(idx) == 0:
             break
-        best = max(best, float(_exact_min(p[idx], lo[idx], hi[idx], ub[idx], pose, u, T, B, centre, radius).max()))
+        best = max(best, float(_exact_min(p[idx], lo[idx], hi[idx], ub[idx], arcs, B, centre, radius).max()))
     return best
 
 
@@ -162,7 +189,7 @@ def _block_discs(pose: np.ndarray, u: np.ndarray, T: float, B: int) -> tuple[np.
     return centre, reach.max(axis=1) * (1 + 1e-12) + 1e-12  # a hair wider than round-off
 
 
-def _exact_min(p, lo, hi, ub, pose, u, T, B, centre, radius) -> np.ndarray:
+def _exact_min(p, lo, hi, ub, arcs: Arcs, B, centre, radius) -> np.ndarray:
     """Each point's minimum over its window [lo, hi], skipping blocks that cannot beat ub."""
     b_lo, b_hi = lo // B, hi // B
     blocks = b_lo[:, None] + np.arange(int((b_hi - b_lo).max()) + 1)[None, :]
@@ -176,7 +203,7 @@ def _exact_min(p, lo, hi, ub, pose, u, T, B, centre, radius) -> np.ndarray:
         inside = (j >= lo[pi, None]) & (j <= hi[pi, None])
         rows = np.broadcast_to(pi[:, None], j.shape)[inside]
         j = j[inside]
-        np.minimum.at(best, rows, arc_distance(p[rows], pose[j], u[j], T))
+        np.minimum.at(best, rows, arcs.distance(p[rows], j))
     return best
 
 
