@@ -65,13 +65,26 @@ class CurveProjection:
         inv = 1.0 / (dx**2 + dy**2)
         best = np.full(len(q), np.inf)
         seg, frac = lo.copy(), np.zeros(len(q))
+        last = hi - 1
         for o in range(int((hi - lo).max())):
-            i = np.minimum(lo + o, hi - 1)
-            ex, ey = qx - px[i], qy - py[i]
-            f = np.clip((ex * dx[i] + ey * dy[i]) * inv[i], 0.0, 1.0)
-            d2 = (ex - f * dx[i]) ** 2 + (ey - f * dy[i]) ** 2
+            i = np.minimum(lo + o, last)
+            ex, ey, dxi, dyi = qx - px[i], qy - py[i], dx[i], dy[i]
+            # f = clip((ex dx + ey dy) / |d|^2, 0, 1), d2 = (ex - f dx)^2 + (ey - f dy)^2, in place:
+            # the same operations in the same order, a few array allocations fewer (1 kHz traces)
+            f = ex * dxi
+            f += ey * dyi
+            f *= inv[i]
+            np.clip(f, 0.0, 1.0, out=f)
+            d2, e = f * dxi, f * dyi
+            np.subtract(ex, d2, out=d2)
+            np.subtract(ey, e, out=e)
+            d2 *= d2
+            e *= e
+            d2 += e
             closer = d2 < best
-            best[closer], seg[closer], frac[closer] = d2[closer], i[closer], f[closer]
+            np.copyto(best, d2, where=closer)
+            np.copyto(seg, i, where=closer)
+            np.copyto(frac, f, where=closer)
         return np.sqrt(best), seg, self.u[seg] + frac * (self.u[seg + 1] - self.u[seg]), lo, hi
 
     def refine(self, q: np.ndarray, u: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
