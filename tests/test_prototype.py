@@ -150,6 +150,24 @@ def test_at_rest_it_stays():
     assert all(h.extras["sat"] == 0.0 for h in holds)
 
 
+def test_the_rest_is_learnt_once_per_robot_and_anew_for_a_changed_one():
+    """The settled height and attitude are cached per (robot, scene faults): a second robot of the
+    same parameters gets those of a settle of its own, bit for bit (the same engine, the same
+    steps); a robot with 10 % larger wheels rests 10 % of the radius higher (its contact
+    penetration, ~0.1 mm, barely changes)."""
+    from dwmr.plants.prototype.faults import Faults
+    from dwmr.plants.prototype.physics import RobotPhysics, at_rest
+
+    nominal = ModelParams()
+    first, second = RobotPhysics(nominal), RobotPhysics(nominal)
+    z, quat = at_rest.__wrapped__(nominal, Faults())  # settled afresh, past the cache
+    assert first.rest_z == second.rest_z == z
+    np.testing.assert_array_equal(second.rest_quat, quat)
+    assert second.rest_quat is not first.rest_quat  # each its own copy
+    larger = RobotPhysics(ModelParams(wheel_radius=1.1 * nominal.wheel_radius))
+    assert larger.rest_z - first.rest_z == pytest.approx(0.1 * nominal.wheel_radius, abs=2e-4)
+
+
 def test_model_mismatch_shows_in_odometry():
     """A simulated wheel 2 % larger than the controller's r: the robot travels 2 % further than
     its odometry says (encoders count the same wheel turns)."""

@@ -1,8 +1,8 @@
 """One simulated robot: the compiled scene, its settling, its named addresses and health checks.
 
 `RobotPhysics` owns the raw `mujoco.MjModel`/`MjData` that the inner-loop kernel steps. It
-compiles the scene once per (robot parameters, scene-editing faults) (cached), lets the robot come
-to rest once to learn its resting height and pitch, places it at a pose, and names the addresses
+compiles the scene and lets the robot come to rest to learn its resting height and pitch once per
+(robot parameters, scene-editing faults) (both cached), places it at a pose, and names the addresses
 the hot loop and the benchmarks use (`wheel_qpos`, `motor_ctrl`). After a hold it checks what
 the loop itself does not: MuJoCo's warnings (it resets a diverged state silently), non-finite
 states, and a robot leaving the floor.
@@ -50,6 +50,35 @@ def compiled(params: ModelParams, scene_faults: Faults) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
 
 
+@functools.lru_cache(maxsize=32)
+def at_rest(params: ModelParams, scene_faults: Faults) -> tuple[float, np.ndarray]:
+    """(height, attitude at zero yaw) of the axle centre once the robot has come to rest at the
+    origin (contact penetration ~0.1 mm, castors and wheels not quite equally loaded): SETTLE_TIME
+    of physics on the compiled scene, in a MjData of its own. Cached with `compiled`: a sweep's
+    runs of one robot would settle it the same way, 1000 steps each. Callers must not write to
+    the attitude."""
+    m = compiled(params, scene_faults)
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
+    for _ in range(round(SETTLE_TIME / m.opt.timestep)):
+        mujoco.mj_step(m, d)
+    check_warnings(d, 0.0, SETTLE_TIME, "settling")
+    w, x, y, z = d.qpos[3:7]
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    q_unyaw = np.array([math.cos(-yaw / 2), 0.0, 0.0, math.sin(-yaw / 2)])
+    q = np.empty(4)
+    mujoco.mju_mulQuat(q, q_unyaw, d.qpos[3:7].copy())
+    return float(d.qpos[2]), q / np.linalg.norm(q)
+
+
+def check_warnings(data: mujoco.MjData, t0: float, t1: float, what: str) -> None:
+    """PlantFailure naming MuJoCo's bad-state warnings that `data` counted, if any."""
+    names = [w.name for w in _BAD_WARNINGS if data.warning[w].number > 0]
+    if names:
+        raise PlantFailure(f"MuJoCo warning {', '.join(names)} during {what} between "
+                           f"t = {t0:.3f} s and t = {t1:.3f} s")
+
+
 class RobotPhysics:
     """The robot's MjModel (this robot's own copy) and MjData, settled at rest.
 
@@ -74,24 +103,11 @@ class RobotPhysics:
                            int(m.actuator_ctrladr[m.actuator("left_motor").id]))
         self._motors = (m.actuator("right_motor").id, m.actuator("left_motor").id)
         self.motor_gains = tuple(float(m.actuator_gainprm[a, 0]) for a in self._motors)
+        # the three counters' slots, a view of MjData's own array (a hold reads them once)
+        self._bad_counts = self.data.warning.number[_BAD_SLOTS]
         self._warn0 = 0
-        self._settle()
-
-    def _settle(self) -> None:
-        """Let the robot come to rest at the origin once, to learn its resting height and pitch
-        (contact penetration ~0.1 mm, castors and wheels not quite equally loaded)."""
-        m, d = self.model, self.data
-        mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
-        for _ in range(round(SETTLE_TIME / m.opt.timestep)):
-            mujoco.mj_step(m, d)
-        self._check_warnings(0.0, SETTLE_TIME, "settling")
-        w, x, y, z = d.qpos[3:7]
-        yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-        q_unyaw = np.array([math.cos(-yaw / 2), 0.0, 0.0, math.sin(-yaw / 2)])
-        q = np.empty(4)
-        mujoco.mju_mulQuat(q, q_unyaw, d.qpos[3:7].copy())
-        self.rest_z = float(d.qpos[2])
-        self.rest_quat = q / np.linalg.norm(q)
+        self.rest_z, rest_quat = at_rest(params, scene_faults)
+        self.rest_quat = rest_quat.copy()
 
     def place(self, x1: float, x2: float, theta0: float) -> None:
         """Reset the simulation with the axle centre at rest at (x1, x2, theta0), wheel angles 0."""
@@ -121,13 +137,10 @@ class RobotPhysics:
     # -- health checks ---------------------------------------------------------------------
     def _warning_count(self) -> int:
         # one read of the counters' array (a view), not a Python object per warning
-        return sum(self.data.warning.number[_BAD_SLOTS].tolist())
+        return sum(self._bad_counts.tolist())
 
     def _check_warnings(self, t0: float, t1: float, what: str) -> None:
-        names = [w.name for w in _BAD_WARNINGS if self.data.warning[w].number > 0]
-        if names:
-            raise PlantFailure(f"MuJoCo warning {', '.join(names)} during {what} between "
-                               f"t = {t0:.3f} s and t = {t1:.3f} s")
+        check_warnings(self.data, t0, t1, what)
 
     def check(self, q: np.ndarray, v: np.ndarray, t: np.ndarray, t0: float, t1: float) -> None:
         """PlantFailure if MuJoCo warned during [t0, t1], or the rows q (qpos) / v (voltages) at
