@@ -131,8 +131,14 @@ def checked(action: Any, k: int, name: str, declared: set[str]) -> Action:
     return action
 
 
+# what controllers return nearly always, answered without numpy's checks
+_PLAIN_NUMBERS = frozenset((float, int, np.float64))
+
+
 def _scalar(value: Any) -> bool:
     """A real number (Python's or numpy's, not a bool, a string or an array of several)."""
+    if type(value) in _PLAIN_NUMBERS:
+        return True
     if isinstance(value, (bool, np.bool_, str, bytes)) or np.ndim(value) != 0:
         return False
     try:
