@@ -67,6 +67,9 @@ class PathTracker:
         self.back = longest + 0.02
         self.ahead = 2 * longest + 0.05
         self._segment = 0
+        # each arc's two ends, which every projection and lookahead measures: computed once
+        self._starts = [self._point(j, 0.0) for j in range(len(self._inputs))]
+        self._ends = [self._point(j, 1.0) for j in range(len(self._inputs))]
 
     @property
     def length(self) -> float:
@@ -101,6 +104,9 @@ class PathTracker:
 
     def point(self, j: int, sigma: float) -> tuple[float, float, float]:
         """The pose a fraction sigma in [0, 1] along arc j (the exact model held for sigma T)."""
+        return self._ends[j] if sigma == 1.0 else self._point(j, sigma)
+
+    def _point(self, j: int, sigma: float) -> tuple[float, float, float]:
         x0, y0, th0 = self._pose_list[j]
         u1, u2 = self._inputs[j]
         tau = sigma * self.T
@@ -144,8 +150,8 @@ class PathTracker:
                 delta -= 2 * math.pi * round((delta - 0.5 * turn) / (2 * math.pi))
                 sigma = min(max(delta / turn, 0.0), 1.0)
         best_sigma, best_d2 = sigma, math.inf
-        for sg in (sigma, 0.0, 1.0):  # off the arc's ends the nearest point is an end
-            px, py, _ = self.point(j, sg)
+        # off the arc's ends the nearest point is an end
+        for sg, (px, py, _) in ((sigma, self.point(j, sigma)), (0.0, self._starts[j]), (1.0, self._ends[j])):
             d2 = (x - px) ** 2 + (y - py) ** 2
             if d2 < best_d2:
                 best_sigma, best_d2 = sg, d2
