@@ -99,8 +99,11 @@ KINEMATIC = ("run", "paper", "--plant", "kinematic", "--ensemble", "1", "--no-rr
     ((*KINEMATIC, "--no-figures", "--controller", "lqr"), []),  # its Riccati equation in closed form
     (pytest.param((*KINEMATIC, "--no-figures", "--controller", "mpc"), ["scipy"], marks=pytest.mark.slow)),
     (pytest.param((*KINEMATIC,), ["matplotlib"], marks=pytest.mark.slow)),
-    (pytest.param(("run", "paper", "--ensemble", "1", "--no-rrd", "--no-figures"), ["mujoco", "dm_control"],
+    # the nominal robot is compiled from its XML: dm_control.mjcf only for a robot it must edit
+    (pytest.param(("run", "paper", "--ensemble", "1", "--no-rrd", "--no-figures"), ["mujoco"],
                   marks=pytest.mark.slow)),
+    (pytest.param(("run", "paper", "--ensemble", "1", "--no-rrd", "--no-figures", "--fault", "payload_mass=1"),
+                  ["mujoco", "dm_control"], marks=pytest.mark.slow)),
 ])
 def test_a_command_imports_only_what_it_uses(tmp_path, args, heavy):
     """A run imports MuJoCo, SciPy, matplotlib or Rerun only for the part, figure or recording

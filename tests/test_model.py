@@ -129,13 +129,29 @@ def test_keyframe_and_options(scene):
         assert m.geom(c).condim == 1 and m.geom(c).priority > m.geom("floor").priority
 
 
+def _arrays_and_options(m: mujoco.MjModel) -> dict:
+    """Every array of a compiled model and every field of its options and statistics."""
+    out = {f"opt.{f}": getattr(m.opt, f) for f in dir(m.opt) if not f.startswith("_")}
+    out.update({f"stat.{f}": getattr(m.stat, f) for f in dir(m.stat) if not f.startswith("_")})
+    out.update({f: getattr(m, f) for f in dir(m) if not f.startswith("_") and isinstance(getattr(m, f), np.ndarray)})
+    return {k: v for k, v in out.items() if not callable(v)}
+
+
 def test_default_params_reproduce_the_xml(scene):
-    a, b = scene, compile_model(ModelParams())
-    for f in ("body_mass", "body_inertia", "body_pos", "body_ipos", "geom_size", "geom_pos",
-              "geom_friction", "dof_damping", "dof_frictionloss", "dof_armature",
-              "actuator_gainprm", "actuator_biasprm", "actuator_gear", "actuator_ctrlrange",
-              "key_qpos"):
-        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+    """The built tree of the nominal robot compiles to the XML's own model, every array and option
+    bit for bit: so the nominal robot is compiled from the file (dwmr.plants.prototype.physics.compiled)."""
+    from dwmr.plants.prototype.faults import Faults
+    from dwmr.plants.prototype.physics import compiled
+
+    a, b = _arrays_and_options(scene), _arrays_and_options(compile_model(ModelParams()))
+    assert a.keys() == b.keys() and len(a) > 200
+    for f in a:
+        np.testing.assert_array_equal(a[f], b[f], err_msg=f)
+    c = _arrays_and_options(compiled(ModelParams(), Faults()))
+    assert all(np.array_equal(a[f], c[f]) for f in a)
+    # a robot or a scene off the nominal is built, not read
+    assert compiled(ModelParams(payload_mass=1.0), Faults()).nbody == scene.nbody + 1
+    assert compiled(ModelParams(), Faults(slip_patch=(1.0, 0.0, 0.2, 0.2, 0.1))).ngeom == scene.ngeom + 1
 
 
 def test_variations_reach_the_compiled_model():

@@ -10,14 +10,17 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import mujoco  # dm_control and mujoco pick an OpenGL backend on import: dwmr/__init__.py sets MUJOCO_GL
-from dm_control import mjcf
 
 from dwmr.plants.prototype.friction import FRICTION_SOLIMP, MUJOCO_DEFAULT_SOLIMP
 from dwmr.plants.prototype.motor import MotorParams, scaled_friction
 from dwmr.model.geometry import NOMINAL, ROBOT_XML
 from dwmr.validation import in_range, positive_value
+
+if TYPE_CHECKING:
+    from dm_control import mjcf
 
 MODELS_DIR = ROBOT_XML.parent
 SCENE_XML = MODELS_DIR / "scene.xml"
@@ -125,6 +128,8 @@ class ModelParams:
 
 def build_mjcf(params: ModelParams = ModelParams()) -> mjcf.RootElement:
     """The scene as a dm_control.mjcf tree with `params` applied to the robot."""
+    from dm_control import mjcf  # imported by the robots that need a tree: a nominal one is the XML itself
+
     root = mjcf.from_path(str(SCENE_XML))
     p = params
     r_right, r_left = p.radii

@@ -18,7 +18,7 @@ import numpy as np
 
 from dwmr.plants.base import PlantFailure
 from dwmr.plants.prototype.faults import Faults
-from dwmr.plants.prototype.model import ModelParams, build_mjcf
+from dwmr.plants.prototype.model import ModelParams, build_mjcf, load_scene
 
 # Leaving the floor: the axle centre rises this much above its resting height, or the chassis
 # tilts this much (at 0.05 rad the castors, 0.30 m ahead of the axle, are 15 mm up). In normal
@@ -43,8 +43,13 @@ def compiled(params: ModelParams, scene_faults: Faults) -> mujoco.MjModel:
     """The scene with `params` and the faults that edit it (castors, slip patch), compiled.
 
     Cached: a sweep builds the same robot for run after run, and dm_control.mjcf plus the compiler
-    take about 0.1 s, a tenth of a paper run. Callers that write to the model must copy it.
+    take about 0.1 s, a tenth of a paper run. Callers that write to the model must copy it. The
+    nominal robot in the nominal scene is models/dwmr.xml as written, compiled from the file
+    without dm_control (whose import alone takes about 0.1 s more): the tree `build_mjcf` makes
+    of it compiles to the same model, array for array (tests/test_model.py).
     """
+    if params == ModelParams() and scene_faults == Faults():
+        return load_scene()
     root = build_mjcf(params)
     scene_faults.edit_mjcf(root)
     return mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
