@@ -150,3 +150,18 @@ def test_psi_of_one_number_is_psi_of_its_array(T):
     _, u = cases()
     for u2 in [*u[:, 1].tolist(), 0.0, -0.0, 1e-300, 5e-324, 2 * np.pi / T]:
         assert psi(u2, T) == float(psi(np.asarray(u2), T)), u2
+
+
+def test_step_exact_of_one_pose_is_step_exact_bit_for_bit():
+    """The kinematic plant's one step a sample on plain floats: the array form's value, bit for
+    bit, on turns, straight lines and psi's removable singularity."""
+    from dwmr.model.kinematics import step_exact_one
+
+    rng = np.random.default_rng(11)
+    pose = rng.uniform([-5, -5, -20], [5, 5, 20], (2000, 3))
+    u = np.column_stack([rng.uniform(-1, 1, 2000), rng.uniform(-6, 6, 2000)])
+    u[:10, 1] = [0.0, -0.0, 1e-9, -1e-9, 1e-300, 0.0, 0.0, 3e-8, 0.0, 0.0]
+    for T in (0.05, 0.5, 1.0):
+        arrays = step_exact(pose, u, T)
+        for p, (u1, u2), want in zip(pose.tolist(), u.tolist(), arrays):
+            assert np.array(step_exact_one(p, u1, u2, T)).tobytes() == want.tobytes()  # signed zeros too

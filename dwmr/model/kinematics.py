@@ -76,6 +76,16 @@ def step_exact(pose: np.ndarray, u: np.ndarray, T: float) -> np.ndarray:
     )
 
 
+def step_exact_one(pose: tuple[float, float, float], u1: float, u2: float, T: float) -> tuple[float, float, float]:
+    """step_exact on one pose and one input of finite Python floats (T checked by the caller): the
+    same operations in the same order, numpy's own cos and sin on the scalars, so the same bits,
+    without the array steps that cost a plant's one step a sample more than its arithmetic."""
+    x1, x2, theta = pose
+    gamma = theta + 0.5 * T * u2
+    chord = 2.0 * u1 * psi(u2, T)
+    return x1 + chord * float(np.cos(gamma)), x2 + chord * float(np.sin(gamma)), theta + T * u2
+
+
 def integrate_exact(start: np.ndarray, inputs: np.ndarray, T: float) -> np.ndarray:
     """Poses 0 .. n of holding inputs (n, 2) in turn from `start` (3,), as n calls of step_exact,
     bit for bit, in a few array operations: every term of eq. 6 is elementwise, and each pose

@@ -6,14 +6,16 @@ only). Everything a plant does inside a sample stays inside it; the loop sees on
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
-from dwmr.model.kinematics import check_period, step_euler, step_exact
+from dwmr.model.kinematics import check_period, step_euler, step_exact, step_exact_one
 
 MODELS = {"exact": step_exact, "euler": step_euler}
+_FLOATS = (float, int, np.float64)  # the inputs the kinematic plant steps as plain numbers
 
 
 class PlantFailure(RuntimeError):
@@ -75,7 +77,12 @@ class KinematicPlant:
         return self._pose.copy(), self._pose.copy()
 
     def hold(self, u1: float, u2: float) -> Hold:
-        self._pose = self._step(self._pose, np.array([u1, u2]), self.T)
+        pose = self._pose.tolist()
+        if self.model == "exact" and type(u1) in _FLOATS and type(u2) in _FLOATS and \
+                all(map(math.isfinite, (u1, u2, *pose))):
+            self._pose = np.array(step_exact_one(pose, float(u1), float(u2), self.T))
+        else:  # the array form, which also refuses what is not a finite pose or input
+            self._pose = self._step(self._pose, np.array([u1, u2]), self.T)
         extras = {"u1_meas": float(u1), "u2_meas": float(u2)}
         return Hold(measured=self._pose.copy(), true=self._pose.copy(), extras=extras)
 
