@@ -366,3 +366,18 @@ def test_max_distance_is_the_largest_refined_distance_over_many_close_points():
         t = np.sort(rng.uniform(0, ref.last * ref.T, 5000))
         q = ref.curve.position(proj.reference_arc(t)) + rng.uniform(-0.001, 0.001, (5000, 2))
         assert proj.max_distance(q, t) == np.max(np.abs(proj.project(q, t)[1]))
+
+
+def test_max_distance_searches_only_the_points_that_can_hold_it_and_finds_the_same():
+    """3,000 points up to 25 cm ahead of or behind the reference along the figure-eight and the
+    paper path, and up to 5 cm off it: the points left out of the full search (their bound, from
+    three segments near where they project, is below the band) change nothing, bit for bit."""
+    rng = np.random.default_rng(9)
+    for ref in (PATHS.create("paper", 0.5), PATHS.create("figure8", 0.5)):
+        proj = CurveProjection(ref)
+        t = np.sort(rng.uniform(0, ref.last * ref.T, 3000))
+        q = ref.curve.position(proj.reference_arc(t) + rng.uniform(-0.25, 0.25, 3000))
+        q += rng.uniform(-0.05, 0.05, (3000, 2)) * rng.uniform(0, 1, (3000, 1)) ** 4  # a few far, most near
+        h2 = (proj.s[1] - proj.s[0]) ** 2
+        assert len(proj._candidates(q, t, h2)) < len(q)
+        assert proj.max_distance(q, t) == np.max(np.abs(proj.project(q, t)[1]))

@@ -40,6 +40,10 @@ class CurveProjection:
         k = np.abs(self.curve.curvature_u(self.u))
         near = np.maximum.reduce([k[np.clip(np.arange(n) + o, 0, n)] for o in (-1, 0, 1, 2)])
         self.kappa_segment = 2 * near
+        self._px, self._py = self.p[:, 0], self.p[:, 1]
+        self._dx, self._dy = np.diff(self._px), np.diff(self._py)
+        self._inv = 1.0 / (self._dx**2 + self._dy**2)
+        self._times = np.arange(len(self.arc)) * self.T
 
     def _window(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Polyline indices (lo, hi) of the arc the reference covers within WINDOW_S of t, and MARGIN_M."""
@@ -60,32 +64,56 @@ class CurveProjection:
         """(distance, segment, parameter, window lo, window hi) of the nearest polyline point."""
         lo, hi = self._window(t)
         qx, qy = np.ascontiguousarray(q[:, 0]), np.ascontiguousarray(q[:, 1])
-        px, py = self.p[:, 0], self.p[:, 1]
-        dx, dy = np.diff(px), np.diff(py)
-        inv = 1.0 / (dx**2 + dy**2)
         best = np.full(len(q), np.inf)
         seg, frac = lo.copy(), np.zeros(len(q))
         last = hi - 1
-        for o in range(int((hi - lo).max())):
+        for o in range(int((hi - lo).max())):  # a shorter window repeats its last segment: no change
             i = np.minimum(lo + o, last)
-            ex, ey, dxi, dyi = qx - px[i], qy - py[i], dx[i], dy[i]
-            # f = clip((ex dx + ey dy) / |d|^2, 0, 1), d2 = (ex - f dx)^2 + (ey - f dy)^2, in place:
-            # the same operations in the same order, a few array allocations fewer (1 kHz traces)
-            f = ex * dxi
-            f += ey * dyi
-            f *= inv[i]
-            np.clip(f, 0.0, 1.0, out=f)
-            d2, e = f * dxi, f * dyi
-            np.subtract(ex, d2, out=d2)
-            np.subtract(ey, e, out=e)
-            d2 *= d2
-            e *= e
-            d2 += e
+            d2, f = self._to_segment(qx, qy, i)
             closer = d2 < best
             np.copyto(best, d2, where=closer)
             np.copyto(seg, i, where=closer)
             np.copyto(frac, f, where=closer)
         return np.sqrt(best), seg, self.u[seg] + frac * (self.u[seg + 1] - self.u[seg]), lo, hi
+
+    def _to_segment(self, qx: np.ndarray, qy: np.ndarray, i: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(squared distance, fraction along it) from each point (qx, qy) to polyline segment i:
+        f = clip((ex dx + ey dy) / |d|^2, 0, 1), d2 = (ex - f dx)^2 + (ey - f dy)^2, in place (a
+        1 kHz trace is measured against every segment of its windows)."""
+        ex, ey, dxi, dyi = qx - self._px[i], qy - self._py[i], self._dx[i], self._dy[i]
+        f = ex * dxi
+        f += ey * dyi
+        f *= self._inv[i]
+        np.clip(f, 0.0, 1.0, out=f)
+        d2, e = f * dxi, f * dyi
+        np.subtract(ex, d2, out=d2)
+        np.subtract(ey, e, out=e)
+        d2 *= d2
+        e *= e
+        d2 += e
+        return d2, f
+
+    def _candidates(self, q: np.ndarray, t: np.ndarray, h2: float) -> np.ndarray:
+        """The points (indices, ascending) that can set `max_distance`'s band or fall in it.
+
+        A point's polyline distance is at most its distance to the three segments around where it
+        projects on the segment the reference is on at its time (segments of its window, measured
+        as `_nearest` measures them); the band's lower edge, max(distance - sagitta), is at least
+        that of the points of largest such bound, measured in full. A point whose bound plus the
+        largest sagitta is below that edge can neither set the edge nor reach it."""
+        lo, hi = self._window(t)
+        qx, qy = np.ascontiguousarray(q[:, 0]), np.ascontiguousarray(q[:, 1])
+        r = np.clip(np.floor(np.interp(t, self._times, self.arc) / self.s[1]), lo, hi - 1).astype(int)
+        along = ((qx - self._px[r]) * self._dx[r] + (qy - self._py[r]) * self._dy[r]) * self._inv[r]
+        at = r + np.floor(np.clip(along, -len(self.s), len(self.s))).astype(int)
+        bound2 = np.full(len(q), np.inf)
+        for o in (-1, 0, 1):
+            np.minimum(bound2, self._to_segment(qx, qy, np.clip(at + o, lo, hi - 1))[0], out=bound2)
+        bound = np.sqrt(bound2)
+        top = np.argpartition(-bound, min(63, len(q) - 1))[:64]
+        d, seg, *_ = self._nearest(q[top], t[top])
+        edge = float(np.max(d - h2 * self.kappa_segment[seg] / 8))
+        return np.flatnonzero(bound + h2 * float(self.kappa_segment.max()) / 8 + 1e-9 >= edge)
 
     def refine(self, q: np.ndarray, u: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(u, signed distance) of the nearest curve point, by Newton on g(u) = (p(u) - q) . p'(u) = 0
@@ -119,9 +147,13 @@ class CurveProjection:
         polyline distance plus sagitta reaches the largest distance less sagitta can hold the
         maximum. Those are refined on the curve in decreasing order of that bound, a chunk at a
         time, until the rest cannot beat the largest found: a slow, even error leaves thousands of
-        1 kHz points in the band, and on straight stretches the sagitta is 0."""
+        1 kHz points in the band, and on straight stretches the sagitta is 0. Only the points that
+        can set the band or fall in it (`_candidates`) are searched on the whole polyline."""
+        h2 = (self.s[1] - self.s[0]) ** 2
+        keep = self._candidates(q, t, h2)
+        q, t = q[keep], t[keep]
         d, seg, u, lo, hi = self._nearest(q, t)
-        sagitta = (self.s[1] - self.s[0]) ** 2 * self.kappa_segment[seg] / 8
+        sagitta = h2 * self.kappa_segment[seg] / 8
         bound = d + sagitta + 1e-12
         near = np.flatnonzero(bound >= np.max(d - sagitta))
         near = near[np.argsort(-bound[near], kind="stable")]
