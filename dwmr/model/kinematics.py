@@ -58,6 +58,12 @@ def _pose_and_input(pose, u) -> tuple[np.ndarray, np.ndarray]:
     return arrays[0], arrays[1]
 
 
+def mean_heading(theta: np.ndarray | float, u2: np.ndarray | float, T: float) -> np.ndarray | float:
+    """The heading halfway through a hold of u2 for T from theta, along which the exact model's
+    chord lies (eq. 6); on arrays or on plain floats."""
+    return theta + 0.5 * T * u2
+
+
 def step_exact(pose: np.ndarray, u: np.ndarray, T: float) -> np.ndarray:
     """Pose after holding u for T seconds: the exact discrete model, eq. 6.
 
@@ -68,7 +74,7 @@ def step_exact(pose: np.ndarray, u: np.ndarray, T: float) -> np.ndarray:
     pose, u = _pose_and_input(pose, u)
     u1, u2 = u[..., 0], u[..., 1]
     theta = pose[..., 2]
-    gamma = theta + 0.5 * T * u2
+    gamma = mean_heading(theta, u2, T)
     chord = 2.0 * u1 * psi(u2, T)
     return np.stack(
         [pose[..., 0] + chord * np.cos(gamma), pose[..., 1] + chord * np.sin(gamma), theta + T * u2],
@@ -81,7 +87,7 @@ def step_exact_one(pose: tuple[float, float, float], u1: float, u2: float, T: fl
     same operations in the same order, numpy's own cos and sin on the scalars, so the same bits,
     without the array steps that cost a plant's one step a sample more than its arithmetic."""
     x1, x2, theta = pose
-    gamma = theta + 0.5 * T * u2
+    gamma = mean_heading(theta, u2, T)
     chord = 2.0 * u1 * psi(u2, T)
     return x1 + chord * float(np.cos(gamma)), x2 + chord * float(np.sin(gamma)), theta + T * u2
 
