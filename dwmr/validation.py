@@ -31,6 +31,9 @@ INTEGER = re.compile(r"[+-]?[0-9]+")
 DIGITS = re.compile(r"[0-9]+")
 # a token that is a number or a comma list of them is a value, even when it starts with "-"
 _NUMERIC_TOKEN = re.compile(rf"^-{_UNSIGNED}(?:,\s*[+-]?{_UNSIGNED})*$")
+# the types of the numbers a run's parts exchange nearly always (a controller's output, a plant's
+# input): a real number, told by its type alone where numpy's checks would cost more per sample
+PLAIN_NUMBERS = frozenset((float, int, np.float64))
 
 
 def parse_number(text: str) -> float:

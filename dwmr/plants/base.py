@@ -13,9 +13,9 @@ from typing import Protocol
 import numpy as np
 
 from dwmr.model.kinematics import check_period, step_euler, step_exact, step_exact_one
+from dwmr.validation import PLAIN_NUMBERS
 
 MODELS = {"exact": step_exact, "euler": step_euler}
-_FLOATS = (float, int, np.float64)  # the inputs the kinematic plant steps as plain numbers
 
 
 class PlantFailure(RuntimeError):
@@ -78,7 +78,7 @@ class KinematicPlant:
 
     def hold(self, u1: float, u2: float) -> Hold:
         pose = self._pose.tolist()
-        if self.model == "exact" and type(u1) in _FLOATS and type(u2) in _FLOATS and \
+        if self.model == "exact" and type(u1) in PLAIN_NUMBERS and type(u2) in PLAIN_NUMBERS and \
                 all(map(math.isfinite, (u1, u2, *pose))):
             self._pose = np.array(step_exact_one(pose, float(u1), float(u2), self.T))
         else:  # the array form, which also refuses what is not a finite pose or input

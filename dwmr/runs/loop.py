@@ -22,7 +22,7 @@ from dwmr.controllers.base import Action, ControlFailure, Controller
 from dwmr.plants.base import Hold, Plant, PlantFailure
 from dwmr.model.references import Reference
 from dwmr.logs.runlog import Event, GrowingLog, RunLog
-from dwmr.validation import shown
+from dwmr.validation import PLAIN_NUMBERS, shown
 
 POSE = ("x1", "x2", "theta0")
 REFERENCE = ("x1_d", "x2_d", "theta0_d")
@@ -131,13 +131,9 @@ def checked(action: Any, k: int, name: str, declared: set[str]) -> Action:
     return action
 
 
-# what controllers return nearly always, answered without numpy's checks
-_PLAIN_NUMBERS = frozenset((float, int, np.float64))
-
-
 def _scalar(value: Any) -> bool:
     """A real number (Python's or numpy's, not a bool, a string or an array of several)."""
-    if type(value) in _PLAIN_NUMBERS:
+    if type(value) in PLAIN_NUMBERS:
         return True
     if isinstance(value, (bool, np.bool_, str, bytes)) or np.ndim(value) != 0:
         return False
