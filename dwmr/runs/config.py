@@ -151,7 +151,10 @@ def spec_from_arguments(args: argparse.Namespace) -> RunSpec:
         drive = read_drive(args.calibration)
         # the identified drive goes to a controller that models it (takes a `drive` option);
         # one given as a controller option is the user's choice and stays
-        controller = fields.get("controller", "exact")
+        from dwmr.runs.spec import default_controller
+
+        controller = fields.get("controller") or default_controller(
+            fields.get("path", "paper"), fields.get("eps"), fields.get("poles"), fields.get("printed_gains", False))
         options = fields.get("controller_options") or {}
         if drive is not None and "drive" in (CONTROLLERS.options(controller) or {}) and "drive" not in options:
             fields["controller_options"] = {**options, "drive": drive.as_dict()}

@@ -72,9 +72,9 @@ class RunSpec:
     member: int = 0
 
     def __post_init__(self) -> None:
-        if self.controller is None:  # eps, poles and printed_gains are the paper's design's options
-            paper_options = self.eps is not None or self.poles is not None or self.printed_gains is True
-            object.__setattr__(self, "controller", default_controller(self.path, paper_options))
+        if self.controller is None:
+            object.__setattr__(self, "controller", default_controller(self.path, self.eps, self.poles,
+                                                                      self.printed_gains))
         for name, where in (("path", "path"), ("plant", "--plant"), ("controller", "--controller")):
             if not (isinstance(getattr(self, name), str) and getattr(self, name)):
                 raise ValueError(f"{where} must be a name (a string), got {getattr(self, name)!r}")
@@ -187,15 +187,16 @@ class RunSpec:
         return hash(json.dumps(self.as_config(), sort_keys=True))
 
 
-def default_controller(path: str, paper_options: bool = False) -> str:
+def default_controller(path: str, eps=None, poles=None, printed_gains=False) -> str:
     """The controller of a spec that names none: the paper's commuted exact design on the paper's
     path (Section 5.2's experiment, with its printed poles) or when the spec sets that design's
-    own options (`paper_options`: eps, poles, printed_gains), `exact_point` on every other path.
+    own options (eps, poles, printed_gains), `exact_point` on every other path.
 
     The printed poles are time constants of 8-10 s, set for the paper's line-arc-line: on paths
     that turn again and again (the figure-eight, a sine, a zigzag of the user's) the paper's design
     falls metres behind, and its commutation does not help. `exact_point` at lambda = 1 rad/s holds
     every built-in path within millimetres (tests/test_default_controller.py)."""
+    paper_options = eps is not None or poles is not None or printed_gains is True
     return "exact" if path == "paper" or paper_options else "exact_point"
 
 
